@@ -1,0 +1,231 @@
+"""The one typed configuration of epigraph_vo.
+
+Every tunable parameter is defined here, once, with its default and a comment. The YAML files in
+``config/``, the CLI's ``--config`` and the ROS node's declared parameters all come from these
+dataclasses: the node declares one ROS parameter per leaf, named by its dotted path
+(``matcher.name``, ``graph.k``), so ROS parameter names mirror the nested keys.
+
+Unknown keys are rejected with the dotted path that was wrong, so a typo never silently falls back
+to a default.
+
+A file may be plain nested YAML, or a ROS 2 parameter file (``node_name: ros__parameters: ...``,
+including the ``/**`` wildcard); both give the same config.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.files import atomic_write_text
+
+
+class ConfigError(EpigraphError):
+    """A config file or override that does not fit the schema."""
+
+
+@dataclass
+class MatcherConfig:
+    name: str = "sift"  # sift (offline default) | loftr (the paper's) | xfeat
+    max_matches: int = 6000  # cap on matches per pair (the paper keeps up to 6000)
+    device: str = "auto"  # auto | cpu | cuda | cuda:N
+    sift_features: int = 4000  # SIFT keypoints detected per frame
+    sift_ratio: float = 0.8  # Lowe's ratio test threshold
+    sift_mutual: bool = False  # also require the reverse match to agree
+    loftr_pretrained: str = "outdoor"  # outdoor | indoor (kornia's pretrained sets)
+    loftr_weights: str = ""  # local checkpoint path; empty = kornia's download where online
+    loftr_fp16: bool = True  # half precision on CUDA
+    xfeat_top_k: int = 4096  # XFeat* keypoints per frame
+
+
+@dataclass
+class GraphConfig:
+    k: int = 6  # neighbours per node in image 1 (the paper's k)
+    variant: str = "knn"  # knn | soft | mutual | radius (the paper's ablation)
+    radius: float = 0.05  # radius variant: neighbourhood in normalized image-1 coordinates
+    soft_sigma: float = 0.02  # soft variant: Gaussian width of edge weights (normalized coords)
+    tau: float = 1.0e-4  # Sampson threshold that keeps a node in the epipolar graph
+    e0_method: str = "ransac"  # eight_point (top-confidence matches) | ransac (short RANSAC)
+    e0_top: int = 64  # eight_point: number of highest-confidence matches used
+    e0_iterations: int = 64  # ransac: hypotheses drawn for E0
+    min_nodes: int = 16  # fewer nodes after pruning triggers the documented fallback
+    extra_features: bool = False  # append confidence and flow to the 6-D node features
+
+
+@dataclass
+class SolverConfig:
+    method: str = "magsac"  # ransac | magsac | network
+    ransac_threshold_px: float = 1.0  # classical solvers: inlier threshold in pixels
+    ransac_confidence: float = 0.999  # classical solvers: RANSAC confidence
+    model: str = ""  # network: shipped model name; empty = the benchmark winner
+
+
+@dataclass
+class RosConfig:
+    image_topic: str = "camera/image_raw"
+    camera_info_topic: str = "camera/camera_info"
+    odom_topic: str = "odom"
+    path_topic: str = "path"
+    odom_frame: str = "odom"
+    child_frame: str = "base_link"
+    publish_tf: bool = True  # odom -> child_frame via tf2_ros where it is installed
+    # base_link -> camera_optical extrinsic as x y z qw qx qy qz; identity publishes the camera itself
+    base_to_camera: list = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    processing_policy: str = "latest"  # latest (live: drop stale frames) | every_frame (bags)
+    path_max_length: int = 10000  # poses kept in nav_msgs/Path
+
+
+@dataclass
+class Config:
+    matcher: MatcherConfig = field(default_factory=MatcherConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)
+    ros: RosConfig = field(default_factory=RosConfig)
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading, merging, flattening
+
+
+def _is_section(tp: Any) -> bool:
+    return dataclasses.is_dataclass(tp)
+
+
+def _coerce(value: Any, default: Any, path: str) -> Any:
+    """Check a YAML/ROS value against the type of its default; ints are accepted for floats."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true/false, got {value!r}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: expected a number, got {value!r}")
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {value!r}")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{path}: expected a list, got {value!r}")
+        return list(value)
+    return value
+
+
+def _merge(obj: Any, updates: dict, prefix: str = "") -> Any:
+    if not isinstance(updates, dict):
+        raise ConfigError(f"{prefix or 'config'}: expected a mapping, got {updates!r}")
+    known = {f.name: f for f in dataclasses.fields(obj)}
+    changes = {}
+    for key, value in updates.items():
+        path = f"{prefix}{key}"
+        if key not in known:
+            raise ConfigError(f"unknown config key '{path}' (known: {', '.join(sorted(known))})")
+        current = getattr(obj, key)
+        if _is_section(current):
+            changes[key] = _merge(current, value, prefix=f"{path}.")
+        else:
+            changes[key] = _coerce(value, current, path)
+    return dataclasses.replace(obj, **changes)
+
+
+def _unwrap_ros(data: dict) -> dict:
+    """Accept `node: {ros__parameters: {...}}` files; several node blocks are merged in order."""
+    if not any(isinstance(v, dict) and "ros__parameters" in v for v in data.values()):
+        return data
+    merged: dict = {}
+    for block in data.values():
+        params = block.get("ros__parameters", {}) if isinstance(block, dict) else {}
+        params = {k: v for k, v in params.items() if k != "use_sim_time"}
+        _deep_update(merged, unflatten(params))
+    return merged
+
+
+def _deep_update(into: dict, new: dict) -> None:
+    for key, value in new.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _deep_update(into[key], value)
+        else:
+            into[key] = value
+
+
+def unflatten(flat: dict) -> dict:
+    """`{'a.b': 1}` -> `{'a': {'b': 1}}`; nested dicts pass through."""
+    out: dict = {}
+    for key, value in flat.items():
+        parts = str(key).split(".")
+        node = out
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        if isinstance(value, dict):
+            _deep_update(node.setdefault(parts[-1], {}), unflatten(value))
+        else:
+            node[parts[-1]] = value
+    return out
+
+
+def from_dict(data: dict | None, base: Config | None = None) -> Config:
+    """A config from nested (or dotted) keys on top of ``base`` (default: the defaults)."""
+    return _merge(base or Config(), unflatten(_unwrap_ros(data or {})))
+
+
+def load(path: str | os.PathLike | None, overrides: dict | None = None) -> Config:
+    """Load a YAML config file (plain or ROS parameter file), then apply dotted overrides."""
+    cfg = Config()
+    if path:
+        p = Path(path)
+        try:
+            data = yaml.safe_load(p.read_text()) or {}
+        except OSError as exc:
+            raise ConfigError(f"{p}: cannot read config ({exc.strerror})") from None
+        except yaml.YAMLError as exc:
+            line = getattr(getattr(exc, "problem_mark", None), "line", None)
+            where = f":{line + 1}" if line is not None else ""
+            raise ConfigError(f"{p}{where}: not valid YAML") from None
+        try:
+            cfg = from_dict(data, cfg)
+        except ConfigError as exc:
+            raise ConfigError(f"{p}: {exc}") from None
+    return from_dict(overrides or {}, cfg)
+
+
+def to_dict(cfg: Config) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def flatten(cfg: Any, prefix: str = "") -> dict[str, Any]:
+    """Leaves by dotted path: the ROS parameter names and their defaults."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if _is_section(value):
+            out.update(flatten(value, prefix=f"{prefix}{f.name}."))
+        else:
+            out[f"{prefix}{f.name}"] = value
+    return out
+
+
+def save(cfg: Config, path: str | os.PathLike) -> None:
+    """Write the config as plain nested YAML, atomically (temporary name, then rename)."""
+    atomic_write_text(Path(path), yaml.safe_dump(to_dict(cfg), sort_keys=False))
+
+
+def field_types() -> dict[str, Any]:
+    """Dotted path -> Python type of each leaf (what the ROS node declares)."""
+    return {k: type(v) for k, v in flatten(Config()).items()}
+
+
+__all__ = [
+    "Config", "ConfigError", "MatcherConfig", "GraphConfig", "SolverConfig", "RosConfig",
+    "load", "from_dict", "to_dict", "flatten", "unflatten", "save",
+    "field_types",
+]
