@@ -21,7 +21,6 @@ setup(
     maintainer_email="maintainers@epigraph-vo.invalid",
     description="Monocular visual odometry from relational epipolar graphs (ROS 2 Jazzy).",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "vo_node = epigraph_vo.ros.vo_node:main",
