@@ -66,6 +66,21 @@ class SolverConfig:
 
 
 @dataclass
+class OdometryConfig:
+    keyframe_buffer: int = 10  # keyframes kept (the BA window reads from them)
+    kf_min_parallax_px: float = 12.0  # new keyframe once the median inlier flow exceeds this
+    kf_min_inlier_ratio: float = 0.5  # ... or once inliers fall below this share of the keyframe's
+    kf_max_gap: int = 5  # ... or after this many frames since the keyframe
+    min_matches: int = 30  # fewer matches than this means tracking is lost for the frame
+    min_inliers: int = 20  # fewer solver inliers than this means tracking is lost
+    scale_policy: str = "regressed"  # regressed (network magnitude) | constant_speed | external
+    speed_prior_mps: float = 10.0  # constant_speed policy, and regressed when a solver has none
+    sigma_rot_deg: float = 0.5  # 1-sigma rotation noise of a relative pose with 100 inliers
+    sigma_trans_rel: float = 0.1  # 1-sigma translation noise, as a fraction of the step length
+    lost_sigma: float = 1000.0  # 1-sigma (m, rad) reported while tracking is lost
+
+
+@dataclass
 class RosConfig:
     image_topic: str = "camera/image_raw"
     camera_info_topic: str = "camera/camera_info"
@@ -81,10 +96,43 @@ class RosConfig:
 
 
 @dataclass
+class SimulatorConfig:
+    """Correspondence simulator (training data without images); embedded by training as data.sim."""
+
+    mode: str = "kitti"  # kitti (car motion, street scene) | general (6-DoF, aerial/handheld) | mixed
+    general_fraction: float = 0.3  # mixed mode: share of pairs drawn in the general 6-DoF mode
+    image_size: list = field(default_factory=lambda: [640, 192])  # width height in px
+    intrinsics: list = field(default_factory=list)  # fx fy cx cy px; empty = KITTI 00's K scaled
+    n_matches: int = 2000  # correspondences per pair (inliers + outliers)
+    outlier_min: float = 0.0  # outlier ratio is drawn uniformly in [outlier_min, outlier_max]
+    outlier_max: float = 0.9  # set both equal for a fixed ratio
+    outlier_mix: list = field(default_factory=lambda: [0.4, 0.3, 0.3])  # uniform near-miss repeated
+    near_miss_px: list = field(default_factory=lambda: [5.0, 40.0])  # near-miss offset range, px
+    repeat_period_m: list = field(default_factory=lambda: [1.5, 4.0])  # repeated-structure period
+    pixel_noise_px: list = field(default_factory=lambda: [0.5, 1.0])  # Gaussian sigma range, px
+    spacings: list = field(default_factory=lambda: [1])  # frame gaps d; kitti motion scales with d
+    forward_m: list = field(default_factory=lambda: [0.5, 2.0])  # kitti: forward travel per frame
+    turn_prob: float = 0.3  # kitti: share of pairs taken in a turn
+    yaw_rate_deg: list = field(default_factory=lambda: [1.0, 4.0])  # kitti: yaw per frame in turns
+    straight_yaw_deg: float = 0.3  # kitti: yaw std per frame on straights
+    max_yaw_deg: float = 35.0  # kitti: cap on the yaw of one pair (keeps the views overlapping)
+    pitch_roll_deg: float = 0.5  # kitti: std of pitch and roll per pair (suspension)
+    camera_height_m: float = 1.65  # kitti: camera above the road (KITTI's)
+    street_half_width_m: list = field(default_factory=lambda: [4.0, 12.0])  # kitti: facade distance
+    depth_m: list = field(default_factory=lambda: [3.0, 80.0])  # depth range of scene points
+    clutter_prob: float = 0.15  # kitti: share of points on occluders (cars, poles) before the facade
+    general_rotation_deg: float = 30.0  # general: max rotation angle (random axis)
+    general_baseline_m: list = field(default_factory=lambda: [0.1, 2.0])  # general: |t| range
+    conf_inlier: list = field(default_factory=lambda: [5.0, 2.0])  # Beta(a, b) of inlier conf
+    conf_outlier: list = field(default_factory=lambda: [2.0, 4.0])  # Beta(a, b) of outlier conf
+
+
+@dataclass
 class Config:
     matcher: MatcherConfig = field(default_factory=MatcherConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
     solver: SolverConfig = field(default_factory=SolverConfig)
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
     ros: RosConfig = field(default_factory=RosConfig)
 
 
@@ -256,7 +304,9 @@ def field_types() -> dict[str, Any]:
 
 
 __all__ = [
-    "Config", "ConfigError", "MatcherConfig", "GraphConfig", "SolverConfig", "RosConfig",
+    "Config", "ConfigError", "MatcherConfig", "GraphConfig", "SolverConfig", "OdometryConfig",
+    "RosConfig",
+    "SimulatorConfig",
     "load", "from_dict", "to_dict", "flatten", "unflatten", "save", "render_yaml",
     "field_types",
 ]
