@@ -127,6 +127,96 @@ class SimulatorConfig:
     conf_outlier: list = field(default_factory=lambda: [2.0, 4.0])  # Beta(a, b) of outlier conf
 
 
+# -- network and training (epigraph_vo.network) ------------------------------------------------
+# Not part of Config (the node never trains): the root of config/train.yaml is TrainConfig, and
+# every checkpoint embeds its NetworkConfig.
+
+
+@dataclass
+class NetworkConfig:
+    """The relational pose network's hyperparameters (embedded in every checkpoint)."""
+
+    architecture: str = "gcn3gat"  # gat2gcn | gcn3gat | gin_sumpool | crossgraph
+    head: str = "nullspace"  # regression (the paper's q, t MLPs) | nullspace (weighted 8-point)
+    in_features: int = 6  # node feature width: 6 = [x1_hat; x2_hat]; 8 with graph.extra_features
+    hidden: int = 64  # feature width of every layer
+    gat_heads: int = 4  # attention heads of the GAT layer (hidden must divide by it)
+    context_tokens: int = 8  # crossgraph: learned global tokens of the cross-attention
+    reweight_iterations: int = 2  # nullspace: Ranftl-style re-weighting passes after the first
+
+
+@dataclass
+class TrainDataConfig:
+    """Where training pairs come from: the simulator and/or cached real pairs (cache-pairs)."""
+
+    pairs: int = 2000  # simulated pairs (train + validation); 0 = cached pairs only
+    seed: int = 11  # simulator stream; training seeds stay < 1000, bench-pairs uses others
+    cache: str = ""  # cached real pairs (.npz file or folder of shards); empty = none
+    val_fraction: float = 0.2  # share held out for validation (the paper's 80/20 split)
+    inlier_tau: float = 1.0e-4  # Sampson threshold of the inlier labels under the true E
+    sim: SimulatorConfig = field(default_factory=SimulatorConfig)
+
+
+@dataclass
+class TrainConfig:
+    """One training run: `epigraph-vo train --config config/train.yaml` (defaults: the paper's)."""
+
+    seed: int = 7  # torch seed (< 1000)
+    epochs: int = 12  # passes over the training split
+    batch_size: int = 4  # graphs per step (per process under torchrun)
+    lr: float = 1.0e-4  # Adam learning rate
+    weight_decay: float = 0.0  # Adam weight decay
+    grad_clip: float = 1.0  # max gradient norm per step (0 = off)
+    device: str = "auto"  # auto | cpu | cuda | cuda:N (torchrun: cuda:LOCAL_RANK)
+    num_threads: int = 0  # torch CPU threads per process; 0 = torch's default
+    lambda_pose: float = 1.0  # lambda_P on L_q + L_td + L_ts
+    lambda_F: float = 1.0  # lambda_F on |E_pr - E_gt|_F
+    lambda_svd: float = 0.1  # lambda_SVD on (s1 - s2)^2 + s3^2
+    lambda_yaw: float = 1.0  # lambda_psi on the wrapped yaw error (radians)
+    lambda_inlier: float = 1.0  # nullspace head: weight of the inlier BCE
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    data: TrainDataConfig = field(default_factory=TrainDataConfig)
+
+
+def load_train(path: str | os.PathLike | None, overrides: dict | None = None) -> TrainConfig:
+    """Load a training config (YAML, nested or dotted keys), then apply dotted overrides."""
+    cfg = TrainConfig()
+    if path:
+        p = Path(path)
+        try:
+            cfg = from_dict(_read_yaml(p), cfg)
+        except ConfigError as exc:
+            raise ConfigError(f"{p}: {exc}") from None
+    return from_dict(overrides or {}, cfg)
+
+
+def _read_yaml(p: Path) -> dict:
+    try:
+        return yaml.safe_load(p.read_text()) or {}
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read config ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        raise ConfigError(f"{p}{'' if line is None else f':{line + 1}'}: not valid YAML") from None
+
+
+def render_train_yaml(cfg: Any, indent: str = "") -> str:
+    """A (nested) config section as commented YAML: every key, with its comment from this file."""
+    comments = _field_comments(type(cfg))
+    lines = []
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        note = f"  # {comments[f.name]}" if f.name in comments else ""
+        if _is_section(value):
+            lines.append(f"{indent}{f.name}:{note}")
+            lines.append(render_train_yaml(value, indent + "  ").rstrip("\n"))
+            continue
+        text = yaml.safe_dump(value, default_flow_style=True).strip()
+        text = text.removesuffix("\n...").removesuffix("...").strip()
+        lines.append(f"{indent}{f.name}: {text}{note}")
+    return "\n".join(lines) + "\n"
+
 @dataclass
 class Config:
     matcher: MatcherConfig = field(default_factory=MatcherConfig)

@@ -1,0 +1,138 @@
+"""Small building blocks of the relational pose network, bottom-up.
+
+Every block works on a batch of epipolar graphs in PyTorch Geometric's packed form: node features
+``h [M, H]`` over all ``M`` nodes of the batch, ``edge_index [2, E]``, ``edge_weight [E]`` and
+``batch [M]`` (graph id of each node). Only torch fallbacks of PyG are used (no torch-scatter,
+pyg-lib or torch-cluster).
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch_geometric.nn import GATConv, GCNConv, GINConv
+from torch_geometric.nn.conv.gcn_conv import gcn_norm
+from torch_geometric.utils import softmax
+
+
+def mlp(dims: list[int], last_activation: bool = False) -> nn.Sequential:
+    """Linear layers ``dims[0] -> ... -> dims[-1]`` with LayerNorm + ReLU between them."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(zip(dims[:-1], dims[1:])):
+        layers.append(nn.Linear(a, b))
+        if i < len(dims) - 2 or last_activation:
+            layers += [nn.LayerNorm(b), nn.ReLU(inplace=True)]
+    return nn.Sequential(*layers)
+
+
+class NodeEncoder(nn.Module):
+    """Lifts node features ``[M, F]`` (the 6-D ``[x1_hat; x2_hat]``, plus extras) to ``[M, H]``.
+
+    The flow ``x2 - x1`` is appended: it is the most telling single cue for inliers and costs
+    nothing to give the first layer explicitly.
+    """
+
+    def __init__(self, in_features: int, hidden: int):
+        super().__init__()
+        self.net = mlp([in_features + 2, hidden, hidden], last_activation=True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        flow = x[:, 3:5] - x[:, 0:2]
+        return self.net(torch.cat([x, flow], dim=-1))
+
+
+def normalized_adjacency(edge_index: torch.Tensor, edge_weight: torch.Tensor | None,
+                         num_nodes: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """GCN's symmetric normalization ``D^-1/2 (A + I) D^-1/2``, computed once for all GCN layers."""
+    return gcn_norm(edge_index, edge_weight, num_nodes, add_self_loops=True)
+
+
+class GCNBlock(nn.Module):
+    """Residual GCN layer on a pre-normalized adjacency: ``h + ReLU(LN(GCN(h)))``."""
+
+    def __init__(self, hidden: int):
+        super().__init__()
+        self.conv = GCNConv(hidden, hidden, normalize=False)
+        self.norm = nn.LayerNorm(hidden)
+
+    def forward(self, h, edge_index, norm_weight):
+        return h + torch.relu(self.norm(self.conv(h, edge_index, norm_weight)))
+
+
+class GATBlock(nn.Module):
+    """Residual multi-head graph attention (heads concatenated back to ``hidden``)."""
+
+    def __init__(self, hidden: int, heads: int):
+        super().__init__()
+        if hidden % heads:
+            raise ValueError(f"hidden ({hidden}) must be divisible by gat_heads ({heads})")
+        self.conv = GATConv(hidden, hidden // heads, heads=heads, edge_dim=1)
+        self.norm = nn.LayerNorm(hidden)
+
+    def forward(self, h, edge_index, edge_weight):
+        attr = None if edge_weight is None else edge_weight[:, None]
+        return h + torch.relu(self.norm(self.conv(h, edge_index, edge_attr=attr)))
+
+
+class GINBlock(nn.Module):
+    """Residual GIN layer: ``h + MLP((1 + eps) h + sum_neighbours h)`` (sum aggregation)."""
+
+    def __init__(self, hidden: int):
+        super().__init__()
+        self.conv = GINConv(mlp([hidden, hidden, hidden]), train_eps=True)
+        self.norm = nn.LayerNorm(hidden)
+
+    def forward(self, h, edge_index):
+        return h + torch.relu(self.norm(self.conv(h, edge_index)))
+
+
+class GlobalContext(nn.Module):
+    """Cross-attention from ``T`` learned tokens to the nodes of each graph: ``[B, T, H]``.
+
+    Each token is a softmax-weighted average of its graph's nodes (softmax over the nodes of one
+    graph), so the context summarizes where the consistent motion is, whatever ``M`` is.
+    """
+
+    def __init__(self, hidden: int, tokens: int):
+        super().__init__()
+        self.queries = nn.Parameter(torch.randn(tokens, hidden) / hidden ** 0.5)
+        self.key = nn.Linear(hidden, hidden)
+        self.value = nn.Linear(hidden, hidden)
+
+    def forward(self, h: torch.Tensor, batch: torch.Tensor, num_graphs: int) -> torch.Tensor:
+        scores = self.key(h) @ self.queries.t() / h.shape[-1] ** 0.5  # [M, T]
+        attn = softmax(scores, batch, num_nodes=num_graphs, dim=0)
+        weighted = attn[:, :, None] * self.value(h)[:, None, :]  # [M, T, H]
+        out = h.new_zeros(num_graphs, *weighted.shape[1:])
+        return out.index_add_(0, batch, weighted)
+
+
+class CrossAttention(nn.Module):
+    """Nodes attend to their graph's context tokens; residual update of ``h [M, H]``."""
+
+    def __init__(self, hidden: int):
+        super().__init__()
+        self.query = nn.Linear(hidden, hidden)
+        self.key = nn.Linear(hidden, hidden)
+        self.value = nn.Linear(hidden, hidden)
+        self.norm = nn.LayerNorm(hidden)
+
+    def forward(self, h: torch.Tensor, context: torch.Tensor, batch: torch.Tensor) -> torch.Tensor:
+        ctx = context[batch]  # [M, T, H]
+        scores = (self.key(ctx) @ self.query(h)[:, :, None])[..., 0] / h.shape[-1] ** 0.5
+        mixed = (torch.softmax(scores, dim=-1)[:, :, None] * self.value(ctx)).sum(1)
+        return h + torch.relu(self.norm(mixed))
+
+
+class EdgeImportance(nn.Module):
+    """Refined edge weights in ``(0, 1)`` from the context-aware features of both ends, times
+    the graph's own ``edge_weight``: edges between mutually consistent nodes are kept."""
+
+    def __init__(self, hidden: int):
+        super().__init__()
+        self.proj = nn.Linear(hidden, hidden)
+
+    def forward(self, h, edge_index, edge_weight):
+        z = self.proj(h)
+        logit = (z[edge_index[0]] * z[edge_index[1]]).sum(-1) / h.shape[-1] ** 0.5
+        w = torch.sigmoid(logit)
+        return w if edge_weight is None else w * edge_weight
