@@ -1,0 +1,32 @@
+"""What the odometry core returns for each frame."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class OdometryEstimate:
+    """The pose of the camera in the odometry frame at one image.
+
+    stamp: capture time of the image, s. T_odom_cam: ``[4, 4]`` camera-to-odom (REP-103 optical
+    camera frame; odom = the first camera frame). covariance: ``[6, 6]`` over
+    ``(x, y, z, roll, pitch, yaw)`` of the pose in odom (m^2, rad^2), as nav_msgs/Odometry wants.
+    T_delta: ``[4, 4]`` motion since the previous frame (previous camera frame), for the twist;
+    delta_covariance: ``[6, 6]`` its covariance in that frame.
+    lost: tracking failed on this frame; the pose is a constant-velocity prediction.
+    """
+
+    stamp: float
+    T_odom_cam: np.ndarray
+    covariance: np.ndarray
+    T_delta: np.ndarray
+    delta_covariance: np.ndarray = field(default_factory=lambda: np.eye(6))
+    lost: bool = False
+    is_keyframe: bool = False
+    n_matches: int = 0
+    n_inliers: int = 0
+    n_nodes: int = 0
+    message: str = ""
+    timing_ms: dict = field(default_factory=dict)

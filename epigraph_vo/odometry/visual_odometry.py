@@ -1,0 +1,230 @@
+"""Monocular visual odometry: match each frame to the newest keyframe, solve the relative pose, chain.
+
+One class, one verb (``process``), as KISS-ICP's ``register_frame``. The steps of ``_track``:
+
+1. match the frame against the newest keyframe (features cached per frame by the matcher);
+2. solve the relative pose (classical solver or the graph network, same interface);
+3. give the translation its metric length (the scale policy);
+4. chain it: ``T_odom_cam = T_odom_kf @ T_rel``;
+5. decide whether the frame becomes a keyframe.
+
+Tracking loss (too few matches or inliers, a failed solve, NaN, a bad image, an internal error)
+never raises: the pose is a constant-velocity prediction, the covariance is made large, the
+estimate is flagged ``lost`` and the next usable frame re-initializes the keyframe there.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from typing import Callable
+
+import numpy as np
+
+from epigraph_vo.geometry import invert, make_pose, so3_exp, so3_log
+from epigraph_vo.matching.base import Matches
+from epigraph_vo.odometry.estimate import OdometryEstimate
+from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
+from epigraph_vo.odometry.scale import ScalePolicy
+from epigraph_vo.solvers.base import PoseEstimate
+
+log = logging.getLogger(__name__)
+
+STATIONARY_FLOW_PX = 0.5  # below this median flow the camera is taken to be standing still
+
+KeyframeListener = Callable[[Keyframe, Keyframe, Matches, PoseEstimate], None]
+
+
+class TrackingLost(Exception):
+    """Internal: why a frame could not be tracked (turned into a lost estimate, never raised out)."""
+
+
+class VisualOdometry:
+    """``process(frame) -> OdometryEstimate`` for frames with ``.stamp`` (s), ``.image``
+    (``[H, W]`` uint8) and ``.K`` (``[3, 3]``), in capture order.
+
+    ``keyframe_listeners`` are called as ``fn(previous_kf, new_kf, matches, estimate)`` each time a
+    keyframe is added after the first; local bundle adjustment subscribes there.
+    """
+
+    def __init__(self, config, matcher=None, solver=None):
+        from epigraph_vo.matching import make_matcher
+        from epigraph_vo.solvers import make_solver
+
+        odo = config.odometry
+        self.config = config
+        self.matcher = matcher if matcher is not None else make_matcher(config.matcher)
+        self.solver = solver if solver is not None else make_solver(config)
+        self.keyframes = KeyframeBuffer(odo.keyframe_buffer)
+        self.policy = KeyframePolicy(odo.kf_min_parallax_px, odo.kf_min_inlier_ratio, odo.kf_max_gap)
+        self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps)
+        self.keyframe_listeners: list[KeyframeListener] = []
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all state: the next frame starts a new trajectory at the identity."""
+        self.keyframes.clear()
+        self.matcher.clear()
+        self._frame_id = 0
+        self._last_stamp: float | None = None
+        self._last_T = np.eye(4)
+        self._last_cov = np.zeros((6, 6))
+        self._velocity: tuple[np.ndarray, float] | None = None  # (T_delta, dt) of the last good step
+
+    # -- public --------------------------------------------------------------------------------
+
+    def process(self, frame) -> OdometryEstimate:
+        """Estimate the pose at ``frame``; never raises."""
+        t0 = time.perf_counter()
+        self._frame_id += 1
+        stamp = self._usable_stamp(frame)
+        try:
+            image, K = _checked_image_and_K(frame)
+            if self.keyframes.newest is None:
+                est = self._initialize(stamp, image, K)
+            else:
+                est = self._track(stamp, image, K)
+        except TrackingLost as why:
+            est = self._lost(stamp, str(why))
+        except Exception as exc:  # noqa: BLE001 - a robot must keep its odometry running
+            log.exception("odometry: unexpected error, predicting with constant velocity")
+            est = self._lost(stamp, f"internal error: {type(exc).__name__}: {exc}")
+        est.timing_ms["total"] = 1e3 * (time.perf_counter() - t0)
+        return est
+
+    # -- steps ---------------------------------------------------------------------------------
+
+    def _initialize(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
+        """First frame, or the first usable frame after a loss: a keyframe at the current pose."""
+        T = self._predict(stamp) if self._last_stamp is not None else self._last_T
+        self.keyframes.add(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
+        delta = invert(self._last_T) @ T
+        self._remember(stamp, T, self._last_cov, None)
+        unknown = np.eye(6) * self.config.odometry.lost_sigma ** 2
+        return OdometryEstimate(stamp, T.copy(), self._last_cov.copy(), delta, unknown,
+                                is_keyframe=True, message="keyframe initialized")
+
+    def _track(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
+        kf = self.keyframes.newest
+        odo = self.config.odometry
+        timing: dict[str, float] = {}
+
+        t0 = time.perf_counter()
+        matches = self.matcher.match_frames(kf.frame_id, kf.image, self._frame_id, image)
+        timing["matching"] = 1e3 * (time.perf_counter() - t0)
+        if len(matches) < odo.min_matches:
+            raise TrackingLost(f"{len(matches)} matches < odometry.min_matches={odo.min_matches}")
+
+        estimate = self.solver.solve(matches, kf.K, K)
+        timing.update(estimate.timing_ms)
+        n_inliers = int(np.count_nonzero(estimate.inliers))
+        if not estimate.ok:
+            raise TrackingLost(f"solver failed: {estimate.message}")
+        if n_inliers < odo.min_inliers:
+            raise TrackingLost(f"{n_inliers} inliers < odometry.min_inliers={odo.min_inliers}")
+        if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
+            raise TrackingLost("solver returned a non-finite pose")
+
+        inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
+        parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
+        length = 0.0 if parallax < STATIONARY_FLOW_PX else self.scale.length(estimate.scale, stamp - kf.stamp)
+        T_rel = relative_pose_with_length(estimate.R, estimate.t, length)
+        T = kf.T_odom_cam @ T_rel
+        cov = kf.covariance + self._step_covariance(kf.T_odom_cam, length, n_inliers)
+        delta = invert(self._last_T) @ T
+
+        is_kf = self.policy.is_keyframe(parallax, n_inliers, kf.n_inliers, self._frame_id - kf.frame_id)
+        if is_kf:
+            new_kf = Keyframe(self._frame_id, stamp, image, K, T, cov, n_inliers)
+            self.keyframes.add(new_kf)
+            for listener in self.keyframe_listeners:
+                listener(kf, new_kf, matches, estimate)
+        self._remember(stamp, T, cov, delta)
+        delta_cov = self._step_covariance(np.eye(4), float(np.linalg.norm(delta[:3, 3])), n_inliers)
+        return OdometryEstimate(stamp, T, cov, delta, delta_cov, is_keyframe=is_kf, n_matches=len(matches),
+                                n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing)
+
+    def _lost(self, stamp: float, why: str) -> OdometryEstimate:
+        """Constant-velocity prediction, a large covariance, and a keyframe re-initialization."""
+        T = self._predict(stamp)
+        delta = invert(self._last_T) @ T
+        odo = self.config.odometry
+        # keep the internal uncertainty growing by one nominal step; report the large one
+        step = np.linalg.norm(delta[:3, 3])
+        self._remember(stamp, T, self._last_cov + self._step_covariance(T, step, odo.min_inliers), None)
+        self.keyframes.clear()
+        cov = np.eye(6) * odo.lost_sigma ** 2
+        log.debug("odometry: tracking lost at %.3f: %s", stamp, why)
+        return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _usable_stamp(self, frame) -> float:
+        """The frame's stamp; a missing or NaN one is replaced by the expected next stamp."""
+        stamp = _stamp_of(frame)
+        if np.isfinite(stamp):
+            return stamp
+        last = self._last_stamp if self._last_stamp is not None else 0.0
+        return last + (self._velocity[1] if self._velocity is not None else 0.0)
+
+    def _remember(self, stamp: float, T: np.ndarray, cov: np.ndarray, delta: np.ndarray | None) -> None:
+        if delta is not None and self._last_stamp is not None and stamp > self._last_stamp:
+            self._velocity = (delta, stamp - self._last_stamp)
+        self._last_stamp, self._last_T, self._last_cov = stamp, T, cov
+
+    def _predict(self, stamp: float) -> np.ndarray:
+        """Constant velocity: the last good inter-frame motion, rescaled to this frame's dt."""
+        if self._velocity is None or self._last_stamp is None:
+            return self._last_T.copy()
+        delta, dt = self._velocity
+        ratio = max(stamp - self._last_stamp, 0.0) / dt if dt > 0 else 1.0
+        step = make_pose(so3_exp(so3_log(delta[:3, :3]) * ratio), delta[:3, 3] * ratio)
+        return self._last_T @ step
+
+    def _step_covariance(self, T_odom_kf: np.ndarray, length: float, n_inliers: int) -> np.ndarray:
+        """Covariance of one relative pose in odom: shrinks as ``1/n_inliers``, grows with length."""
+        odo = self.config.odometry
+        k = 100.0 / max(n_inliers, 1)
+        sigma_t = odo.sigma_trans_rel * max(length, 0.05)
+        sigma_r = np.radians(odo.sigma_rot_deg)
+        R = T_odom_kf[:3, :3]
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = R @ (np.eye(3) * sigma_t ** 2 * k) @ R.T
+        cov[3:, 3:] = np.eye(3) * sigma_r ** 2 * k
+        return cov
+
+
+def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np.ndarray:
+    """``T_rel`` (pose of camera 2 in camera 1) from ``X_2 = R X_1 + t`` with ``|t|`` set to ``length``."""
+    t = np.asarray(t, dtype=float)
+    n = np.linalg.norm(t)
+    t = t / n * length if n > 0 else np.zeros(3)
+    return invert(make_pose(R, t))
+
+
+def _stamp_of(frame) -> float:
+    try:
+        stamp = float(frame.stamp)
+    except (AttributeError, TypeError, ValueError):
+        return float("nan")
+    return stamp
+
+
+def _checked_image_and_K(frame) -> tuple[np.ndarray, np.ndarray]:
+    """The frame's grayscale image and K, or TrackingLost with the reason."""
+    from epigraph_vo.matching.base import to_gray
+
+    image = getattr(frame, "image", None)
+    K = np.asarray(getattr(frame, "K", np.full((3, 3), np.nan)), dtype=float)
+    if image is None:
+        raise TrackingLost("frame has no image")
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise TrackingLost("frame has no valid intrinsics K")
+    if not np.isfinite(_stamp_of(frame)):
+        raise TrackingLost("frame has no valid stamp")
+    try:
+        gray = to_gray(image)
+    except Exception as exc:  # noqa: BLE001 - any malformed image is a lost frame, not a crash
+        raise TrackingLost(f"unusable image: {exc}") from None
+    if int(gray.max()) - int(gray.min()) < 8:
+        raise TrackingLost("image has no contrast (black, white or covered lens)")
+    return gray, K

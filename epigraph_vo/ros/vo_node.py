@@ -1,0 +1,241 @@
+"""`vo_node`: the ROS 2 (Jazzy) front end of the odometry core.
+
+Thin, as KISS-ICP's node: declare the parameters (one per config leaf, named by its dotted path),
+build the core, convert each image, call the core, publish. Frames are handed to a worker thread
+so the subscription callback never blocks the executor:
+
+- ``ros.processing_policy: latest`` keeps only the newest unprocessed image (a live camera: stale
+  frames are dropped under load);
+- ``every_frame`` queues every image in order (bag evaluation).
+
+Inputs: sensor_msgs/Image (mono8, bgr8, rgb8; sensor-data QoS) and sensor_msgs/CameraInfo.
+Outputs: nav_msgs/Odometry on ``odom`` and nav_msgs/Path on ``path`` (reliable QoS), and the TF
+``odom -> child_frame`` where tf2_ros is installed. Service: ``~/reset`` (std_srvs/Trigger).
+"""
+from __future__ import annotations
+
+import collections
+import threading
+
+import numpy as np
+import rclpy
+from nav_msgs.msg import Odometry, Path
+from geometry_msgs.msg import PoseStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import CameraInfo, Image
+from std_srvs.srv import Trigger
+
+from epigraph_vo import config as config_mod
+from epigraph_vo.data.frame import Frame
+from epigraph_vo.ros.conversions import (UnsupportedImage, camera_info_to_K, camera_to_base,
+                                         extrinsic_to_T, image_to_gray, pose_to_msg,
+                                         stamp_to_sec, twist_from_delta)
+
+WARN_PERIOD_S = 5.0  # throttle for repeated warnings
+UNKNOWN_VARIANCE = 1e6  # twist variance when it cannot be computed (first frame)
+EVERY_FRAME_QUEUE = 10000  # bound on queued images under every_frame (about 17 min at 10 Hz)
+
+
+class VoNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("vo_node", **kwargs)
+        self.cfg = self._declare_config()
+        ros = self.cfg.ros
+        self.T_base_cam = extrinsic_to_T(ros.base_to_camera)
+        self._K: np.ndarray | None = None
+        depth = 1 if ros.processing_policy == "latest" else EVERY_FRAME_QUEUE
+        if ros.processing_policy not in ("latest", "every_frame"):
+            raise config_mod.ConfigError(
+                f"ros.processing_policy must be latest or every_frame, got '{ros.processing_policy}'")
+        self._queue: collections.deque = collections.deque(maxlen=depth)
+        self._wake = threading.Condition()
+        self._lock = threading.Lock()  # guards the core between the worker and ~/reset
+        self._running = True
+        self._path = Path()
+        self._path.header.frame_id = ros.odom_frame
+        self._last_stamp: float | None = None
+        self.n_processed = 0
+        self.n_dropped = 0
+
+        from epigraph_vo.odometry import VisualOdometry
+        self.vo = VisualOdometry(self.cfg)
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                              history=HistoryPolicy.KEEP_LAST)
+        self.odom_pub = self.create_publisher(Odometry, ros.odom_topic, reliable)
+        self.path_pub = self.create_publisher(Path, ros.path_topic, reliable)
+        self.create_subscription(Image, ros.image_topic, self._on_image, qos_profile_sensor_data)
+        self.create_subscription(CameraInfo, ros.camera_info_topic, self._on_camera_info,
+                                 qos_profile_sensor_data)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.tf_broadcaster = self._make_tf_broadcaster() if ros.publish_tf else None
+        self._worker = threading.Thread(target=self._work, name="vo_worker", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"vo_node: matcher={self.cfg.matcher.name} solver={self.cfg.solver.method} "
+            f"policy={ros.processing_policy} image={ros.image_topic} -> {ros.odom_topic}")
+
+    # -- parameters ----------------------------------------------------------------------------
+
+    def _declare_config(self):
+        """One ROS parameter per config leaf (``matcher.name``, ``graph.k``, ...), then the config."""
+        defaults = config_mod.flatten(config_mod.Config())
+        for name, value in defaults.items():
+            self.declare_parameter(name, _ros_default(value))
+        values = {}
+        for name in defaults:
+            value = self.get_parameter(name).value
+            if value is not None:
+                values[name] = list(value) if isinstance(defaults[name], list) else value
+        return config_mod.from_dict(values)
+
+    def _make_tf_broadcaster(self):
+        try:
+            from tf2_ros import TransformBroadcaster
+        except ImportError:
+            self.get_logger().info("tf2_ros is not installed: the odom -> base TF is not published "
+                                   "(nav_msgs/Odometry still is)")
+            return None
+        return TransformBroadcaster(self)
+
+    # -- callbacks -----------------------------------------------------------------------------
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        K = camera_info_to_K(msg)
+        if K is None:
+            self.get_logger().warning("camera_info has no valid K; ignored",
+                                      throttle_duration_sec=WARN_PERIOD_S)
+            return
+        self._K = K
+
+    def _on_image(self, msg: Image) -> None:
+        if self._K is None:
+            self.get_logger().warning(f"waiting for {self.cfg.ros.camera_info_topic}: image skipped",
+                                      throttle_duration_sec=WARN_PERIOD_S)
+            return
+        try:
+            gray = image_to_gray(msg)
+        except UnsupportedImage as exc:
+            self.get_logger().warning(f"image skipped: {exc}", throttle_duration_sec=WARN_PERIOD_S)
+            return
+        frame = Frame(stamp_to_sec(msg.header.stamp), gray, self._K.copy())
+        with self._wake:
+            if len(self._queue) == self._queue.maxlen:
+                self.n_dropped += 1
+            self._queue.append((frame, msg.header.stamp))
+            self._wake.notify()
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            self.vo.reset()
+            self._path.poses.clear()
+            self._last_stamp = None
+        with self._wake:
+            self._queue.clear()
+        response.success = True
+        response.message = "odometry reset: the next image starts a new trajectory at the origin"
+        self.get_logger().info(response.message)
+        return response
+
+    # -- worker --------------------------------------------------------------------------------
+
+    def _work(self) -> None:
+        while True:
+            with self._wake:
+                while self._running and not self._queue:
+                    self._wake.wait(timeout=0.5)
+                if not self._running:
+                    return
+                frame, stamp_msg = self._queue.popleft()
+            try:
+                with self._lock:
+                    est = self.vo.process(frame)
+                self._publish(est, stamp_msg)
+                self.n_processed += 1
+            except Exception as exc:  # noqa: BLE001 - the node must outlive any single frame
+                self.get_logger().error(f"frame dropped: {type(exc).__name__}: {exc}",
+                                        throttle_duration_sec=WARN_PERIOD_S)
+
+    def _publish(self, est, stamp_msg) -> None:
+        ros = self.cfg.ros
+        if est.lost:
+            self.get_logger().warning(f"tracking lost: {est.message}", throttle_duration_sec=WARN_PERIOD_S)
+        T, cov, delta = camera_to_base(est.T_odom_cam, est.covariance, est.T_delta, self.T_base_cam)
+        odom = Odometry()
+        odom.header.stamp = stamp_msg
+        odom.header.frame_id = ros.odom_frame
+        odom.child_frame_id = ros.child_frame
+        pose_to_msg(T, odom.pose.pose)
+        odom.pose.covariance = [float(v) for v in cov.reshape(-1)]
+        dt = est.stamp - self._last_stamp if self._last_stamp is not None else 0.0
+        lin, ang = twist_from_delta(delta, dt)
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y, odom.twist.twist.linear.z = map(float, lin)
+        odom.twist.twist.angular.x, odom.twist.twist.angular.y, odom.twist.twist.angular.z = map(float, ang)
+        _, delta_cov, _ = camera_to_base(est.T_odom_cam, est.delta_covariance, est.T_delta, self.T_base_cam)
+        twist_cov = delta_cov / dt ** 2 if dt > 0 else np.eye(6) * UNKNOWN_VARIANCE
+        odom.twist.covariance = [float(v) for v in twist_cov.reshape(-1)]
+        self._last_stamp = est.stamp
+        self.odom_pub.publish(odom)
+
+        pose = PoseStamped()
+        pose.header = odom.header
+        pose.pose = odom.pose.pose
+        self._path.header.stamp = stamp_msg
+        self._path.poses.append(pose)
+        if len(self._path.poses) > ros.path_max_length:
+            del self._path.poses[: len(self._path.poses) - ros.path_max_length]
+        self.path_pub.publish(self._path)
+        if self.tf_broadcaster is not None:
+            self._publish_tf(odom)
+
+    def _publish_tf(self, odom: Odometry) -> None:
+        from geometry_msgs.msg import TransformStamped
+        tf = TransformStamped()
+        tf.header = odom.header
+        tf.child_frame_id = odom.child_frame_id
+        p, o = odom.pose.pose.position, odom.pose.pose.orientation
+        tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = p.x, p.y, p.z
+        tf.transform.rotation = o
+        self.tf_broadcaster.sendTransform(tf)
+
+    def shutdown(self) -> None:
+        with self._wake:
+            self._running = False
+            self._wake.notify_all()
+        self._worker.join(timeout=5.0)
+
+
+def _ros_default(value):
+    """A ROS parameter default for a config leaf; an empty list is declared as a typed array."""
+    if isinstance(value, list):
+        if not value:
+            return Parameter.Type.DOUBLE_ARRAY
+        if all(isinstance(v, str) for v in value):
+            return list(value)
+        return [float(v) for v in value]
+    return value
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VoNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except config_mod.ConfigError as exc:
+        print(f"vo_node: error: {exc}")
+        raise SystemExit(2)
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
