@@ -1,0 +1,387 @@
+"""The correspondence simulator: matches with exact ground truth, the network's training data when
+there are no images.
+
+One pair is drawn in five steps (:meth:`CorrespondenceSimulator.sample`):
+
+1. a relative motion: a car on a street as in KITTI (:class:`KittiMotion`), or a free 6-DoF
+   motion for aerial and handheld cameras (:class:`GeneralMotion`);
+2. scene points, by casting rays through random pixels of image 1 into a scene: a street
+   (:class:`StreetScene`: road below the camera, facades at the sides, far points, occluders) or a
+   free-depth scene (:class:`FreeScene`), keeping those that image 2 sees too;
+3. true matches: both projections with Gaussian pixel noise;
+4. outliers of three kinds (:class:`OutlierModel`): uniform, near misses and shifts along repeated
+   structure (a consistent 3-D displacement, like the next window along a facade);
+5. confidence scores from two overlapping Beta distributions (inliers higher on average).
+
+Frames follow ``CONVENTIONS.md``: camera optical frame (x right, y down, z forward); ``T_rel`` is
+the pose of camera 2 in camera 1; points map as ``X_2 = R X_1 + t`` with ``(R, t) = inv(T_rel)``.
+Every draw comes from one ``numpy.random.Generator``, so a seed fixes the pair.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+from epigraph_vo.data.pairs import PairSample
+from epigraph_vo.errors import EpigraphError
+
+# KITTI odometry sequence 00, camera 0: fx fy cx cy at 1241x376 px.
+KITTI_INTRINSICS = (718.856, 718.856, 607.1928, 185.2157)
+KITTI_IMAGE_SIZE = (1241, 376)
+OUTLIER_KINDS = ("uniform", "near_miss", "repeated")
+_MIN_DEPTH_M = 0.5  # points closer than this to camera 2 are treated as not seen
+_MAX_TRIES = 8
+
+
+class SimulatorError(EpigraphError):
+    """Simulator settings that cannot produce a pair (no overlap, bad ranges)."""
+
+
+def kitti_intrinsics(width: int, height: int) -> np.ndarray:
+    """KITTI 00's ``K`` ``[3, 3]`` scaled to an image of ``width x height`` px (pixel centres kept)."""
+    sx, sy = width / KITTI_IMAGE_SIZE[0], height / KITTI_IMAGE_SIZE[1]
+    fx, fy, cx, cy = KITTI_INTRINSICS
+    return np.array([[fx * sx, 0.0, (cx + 0.5) * sx - 0.5],
+                     [0.0, fy * sy, (cy + 0.5) * sy - 0.5],
+                     [0.0, 0.0, 1.0]])
+
+
+def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation ``[3, 3]`` by ``angle`` radians about the unit ``axis`` (Rodrigues)."""
+    x, y, z = axis
+    W = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * W + (1.0 - math.cos(angle)) * W @ W
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+def _pose(R: np.ndarray, c: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, c
+    return T
+
+
+# ---------------------------------------------------------------------------------------------
+# 1. Motions: the pose of camera 2 in camera 1
+
+
+@dataclass
+class KittiMotion:
+    """A car-mounted camera: forward travel, yaw in turns, small pitch and roll.
+
+    Per frame of spacing the car moves ``forward_m`` metres and, in a turn, yaws by
+    ``yaw_rate_deg``; a pair ``d`` frames apart scales both by ``d``. The camera centre moves
+    along the chord of the arc (direction at half the yaw).
+    """
+
+    forward_m: Sequence[float] = (0.5, 2.0)
+    turn_prob: float = 0.3
+    yaw_rate_deg: Sequence[float] = (1.0, 4.0)
+    straight_yaw_deg: float = 0.3
+    max_yaw_deg: float = 35.0
+    pitch_roll_deg: float = 0.5
+    spacings: Sequence[int] = (1,)
+
+    def sample(self, rng: np.random.Generator, spacing: int | None = None) -> tuple[np.ndarray, int]:
+        """``(T_rel [4, 4] metric, d)``."""
+        d = int(spacing if spacing is not None else rng.choice(np.asarray(self.spacings)))
+        if rng.random() < self.turn_prob:
+            yaw = rng.choice([-1.0, 1.0]) * rng.uniform(*self.yaw_rate_deg) * d
+        else:
+            yaw = rng.normal(0.0, self.straight_yaw_deg) * math.sqrt(d)
+        yaw = math.radians(float(np.clip(yaw, -self.max_yaw_deg, self.max_yaw_deg)))
+        pitch, roll = np.radians(rng.normal(0.0, self.pitch_roll_deg, size=2))
+        # yaw about the camera's y (down) axis, pitch about x, roll about z
+        R = (_axis_angle(np.array([0.0, 1.0, 0.0]), yaw) @ _axis_angle(np.array([1.0, 0.0, 0.0]),
+             pitch) @ _axis_angle(np.array([0.0, 0.0, 1.0]), roll))
+        s = rng.uniform(*self.forward_m) * d
+        c = s * np.array([math.sin(yaw / 2), 0.0, math.cos(yaw / 2)])
+        c += rng.normal(0.0, 0.02, size=3) * np.array([1.0, 1.0, 0.0]) * math.sqrt(d)  # sway, bumps
+        return _pose(R, c), d
+
+
+@dataclass
+class GeneralMotion:
+    """Free 6-DoF motion (aerial, handheld): a random rotation axis and angle up to
+    ``max_rotation_deg``, a translation in any direction with ``|t|`` in ``baseline_m``."""
+
+    max_rotation_deg: float = 30.0
+    baseline_m: Sequence[float] = (0.1, 2.0)
+
+    def sample(self, rng: np.random.Generator, spacing: int | None = None) -> tuple[np.ndarray, int]:
+        """``(T_rel [4, 4] metric, 1)``; ``spacing`` does not apply to free motion."""
+        R = _axis_angle(_unit(rng), math.radians(rng.uniform(0.0, self.max_rotation_deg)))
+        return _pose(R, _unit(rng) * rng.uniform(*self.baseline_m)), 1
+
+
+# ---------------------------------------------------------------------------------------------
+# 2. Scenes: the depth seen through each pixel of image 1
+
+
+@dataclass
+class StreetScene:
+    """A street seen from a car: the road plane ``camera_height_m`` below the camera, facades
+    parallel to the driving direction at both sides, far points where a ray hits neither, and a
+    share ``clutter_prob`` of points on occluders (parked cars, poles) before them."""
+
+    camera_height_m: float = 1.65
+    half_width_m: Sequence[float] = (4.0, 12.0)
+    depth_m: Sequence[float] = (3.0, 80.0)
+    clutter_prob: float = 0.15
+    # Repeated structure (windows) repeats along the street (z) and between floors (y).
+    repeat_axes = (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
+
+    def depths(self, rng: np.random.Generator, rays: np.ndarray) -> np.ndarray:
+        """``rays [M, 3]`` (``K^-1 [u, v, 1]``, z = 1) -> depths ``[M]`` in metres along z."""
+        dmin, dmax = self.depth_m
+        inf = np.full(len(rays), np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            road = np.where(rays[:, 1] > 0, self.camera_height_m / rays[:, 1], inf)
+            wl, wr = rng.uniform(*self.half_width_m, size=2)
+            facade = np.where(rays[:, 0] > 0, wr / rays[:, 0], wl / -rays[:, 0])
+        far = rng.uniform(0.5 * dmax, dmax, size=len(rays))
+        z = np.minimum(np.minimum(road, np.nan_to_num(facade, nan=np.inf, posinf=np.inf)), far)
+        clutter = rng.random(len(rays)) < self.clutter_prob
+        z = np.where(clutter, rng.uniform(dmin, np.maximum(z, dmin)), z)
+        return np.clip(z, dmin, dmax)
+
+
+@dataclass
+class FreeScene:
+    """Depths log-uniform in ``depth_m``: no structure assumed (aerial, handheld)."""
+
+    depth_m: Sequence[float] = (3.0, 80.0)
+    repeat_axes = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+
+    def depths(self, rng: np.random.Generator, rays: np.ndarray) -> np.ndarray:
+        """``rays [M, 3]`` -> depths ``[M]`` in metres along z."""
+        lo, hi = np.log(self.depth_m[0]), np.log(self.depth_m[1])
+        return np.exp(rng.uniform(lo, hi, size=len(rays)))
+
+
+class Setting(NamedTuple):
+    """A motion model with the scene it moves through, e.g. ``("kitti", KittiMotion, StreetScene)``."""
+
+    name: str
+    motion: KittiMotion | GeneralMotion
+    scene: StreetScene | FreeScene
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. and 5. Outliers and confidence
+
+
+@dataclass
+class OutlierModel:
+    """Wrong matches of three kinds, drawn with proportions ``mix`` (uniform, near miss, repeated).
+
+    near miss: the true match moved ``near_miss_px`` pixels in a random direction (local mismatch);
+    repeated: the point moved by one period of repeated structure, a displacement of
+    ``repeat_period_m`` metres shared by all such outliers of the pair, then projected.
+    """
+
+    mix: Sequence[float] = (0.4, 0.3, 0.3)
+    near_miss_px: Sequence[float] = (5.0, 40.0)
+    repeat_period_m: Sequence[float] = (1.5, 4.0)
+
+    def kinds(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``[n]`` kind index into :data:`OUTLIER_KINDS`."""
+        p = np.asarray(self.mix, dtype=float)
+        return rng.choice(len(OUTLIER_KINDS), size=n, p=p / p.sum())
+
+    def near_miss(self, rng: np.random.Generator, px: np.ndarray) -> np.ndarray:
+        """``px [M, 2]`` -> ``[M, 2]`` moved by ``near_miss_px`` in random directions."""
+        a = rng.uniform(0.0, 2 * np.pi, size=len(px))
+        r = rng.uniform(*self.near_miss_px, size=len(px))
+        return px + r[:, None] * np.column_stack([np.cos(a), np.sin(a)])
+
+    def repeat_shift(self, rng: np.random.Generator, axes: tuple) -> np.ndarray:
+        """One ``[3]`` displacement in camera 1, metres, in the plane of the repeated structure."""
+        phi = rng.uniform(0.0, 2 * np.pi)
+        return rng.uniform(*self.repeat_period_m) * (math.cos(phi) * axes[0] + math.sin(phi) * axes[1])
+
+
+@dataclass
+class ConfidenceModel:
+    """Matcher confidence: ``Beta(*inlier)`` for true matches, ``Beta(*outlier)`` for wrong ones."""
+
+    inlier: Sequence[float] = (5.0, 2.0)
+    outlier: Sequence[float] = (2.0, 4.0)
+
+    def sample(self, rng: np.random.Generator, is_inlier: np.ndarray) -> np.ndarray:
+        """``[N]`` bool -> ``[N]`` confidences in ``[0, 1]``."""
+        a = np.where(is_inlier, self.inlier[0], self.outlier[0])
+        b = np.where(is_inlier, self.inlier[1], self.outlier[1])
+        return rng.beta(a, b)
+
+
+# ---------------------------------------------------------------------------------------------
+# The simulator
+
+
+class CorrespondenceSimulator:
+    """Draws :class:`PairSample` s with ``inlier`` masks (see the module docstring for the steps).
+
+    K: ``[3, 3]`` intrinsics of both images; image_size: ``(width, height)`` px;
+    settings: ``[(probability, Setting)]``; outlier_range: ``(min, max)`` of the per-pair
+    outlier ratio; noise_px: ``(min, max)`` of the per-pair pixel noise sigma.
+    """
+
+    def __init__(self, K: np.ndarray, image_size: Sequence[int], n_matches: int,
+                 settings: Sequence[tuple[float, Setting]], outliers: OutlierModel,
+                 confidence: ConfidenceModel, outlier_range: Sequence[float] = (0.0, 0.9),
+                 noise_px: Sequence[float] = (0.5, 1.0)):
+        self.K = np.asarray(K, dtype=float).reshape(3, 3)
+        self.K_inv = np.linalg.inv(self.K)
+        self.size = (int(image_size[0]), int(image_size[1]))
+        self.n_matches = int(n_matches)
+        self.settings = [s for _, s in settings]
+        p = np.array([w for w, _ in settings], dtype=float)
+        self.setting_p = p / p.sum()
+        self.outliers, self.confidence = outliers, confidence
+        self.outlier_range, self.noise_px = tuple(outlier_range), tuple(noise_px)
+        if not 0.0 <= self.outlier_range[0] <= self.outlier_range[1] < 1.0:
+            raise SimulatorError(f"outlier ratio range {self.outlier_range} must lie in [0, 1)")
+
+    # -- public --------------------------------------------------------------------------------
+
+    def sample(self, rng: np.random.Generator, outlier_ratio: float | None = None,
+               spacing: int | None = None, setting: str | None = None) -> PairSample:
+        """One pair of ``n_matches`` matches; ``outlier_ratio``, ``spacing`` (frames) and
+        ``setting`` (``"kitti"`` or ``"general"``) override the configured draws."""
+        s = self._setting(rng, setting)
+        for _ in range(_MAX_TRIES):  # a motion without enough overlap is redrawn
+            T_rel, d = s.motion.sample(rng, spacing)
+            R, t = T_rel[:3, :3].T, -T_rel[:3, :3].T @ T_rel[:3, 3]  # X_2 = R X_1 + t
+            points = self._visible_points(rng, s.scene, R, t, self.n_matches)
+            if points is not None:
+                break
+        else:
+            raise SimulatorError(f"{s.name}: no motion in {_MAX_TRIES} tries left "
+                                 f"{self.n_matches} points visible in both images")
+        ratio = rng.uniform(*self.outlier_range) if outlier_ratio is None else float(outlier_ratio)
+        return self._pair(rng, s, R, t, points, T_rel, ratio, d)
+
+    def pair(self, seed: int, index: int, **overrides) -> PairSample:
+        """The ``index``-th pair of stream ``seed``: random access, the same on every call."""
+        return self.sample(np.random.default_rng([int(seed), int(index)]), **overrides)
+
+    def pairs(self, n: int, seed: int, **overrides) -> list[PairSample]:
+        """``[pair(seed, i) for i in range(n)]``."""
+        return [self.pair(seed, i, **overrides) for i in range(n)]
+
+    # -- steps ---------------------------------------------------------------------------------
+
+    def _setting(self, rng: np.random.Generator, name: str | None) -> Setting:
+        if name is None:
+            return self.settings[rng.choice(len(self.settings), p=self.setting_p)]
+        for s in self.settings:
+            if s.name == name:
+                return s
+        raise SimulatorError(f"no simulator setting '{name}' (have: "
+                             f"{', '.join(s.name for s in self.settings)})")
+
+    def _random_pixels(self, rng: np.random.Generator, m: int) -> np.ndarray:
+        w, h = self.size
+        return np.column_stack([rng.uniform(0, w - 1, m), rng.uniform(0, h - 1, m)])
+
+    def _project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Camera points ``[M, 3]`` -> ``(pixels [M, 2], seen [M] bool)``."""
+        z = X[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv_z = 1.0 / z
+            u = X[:, 0] * inv_z * self.K[0, 0] + self.K[0, 2]
+            v = X[:, 1] * inv_z * self.K[1, 1] + self.K[1, 2]
+        w, h = self.size
+        seen = (z > _MIN_DEPTH_M) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+        return np.column_stack([u, v]), seen
+
+    def _visible_points(self, rng, scene, R: np.ndarray, t: np.ndarray, n: int):
+        """``n`` points seen by both cameras: ``(X1 [n, 3] camera 1, px1 [n, 2], px2 [n, 2])``,
+        or None when the views barely overlap."""
+        kept, have, frac = [], 0, 0.75  # a first guess of the share seen
+        for _ in range(_MAX_TRIES):
+            m = int(1.2 * (n - have) / frac) + 16
+            px1 = self._random_pixels(rng, m)
+            X1 = np.ones((m, 3))
+            X1[:, :2] = px1 @ self.K_inv[:2, :2].T + self.K_inv[:2, 2]  # rays with z = 1
+            X1 *= scene.depths(rng, X1)[:, None]
+            px2, seen = self._project(X1 @ R.T + t)
+            kept.append((X1[seen], px1[seen], px2[seen]))
+            have += int(seen.sum())
+            if have >= n:
+                return tuple(np.concatenate(a)[:n] for a in zip(*kept))
+            frac = seen.mean()
+            if frac < 0.02:
+                return None
+        return None
+
+    def _pair(self, rng, s: Setting, R, t, points, T_rel, ratio: float, d: int) -> PairSample:
+        X1, kp0, kp1 = points
+        n = len(X1)
+        n_out = int(round(ratio * n))
+        is_inlier = np.arange(n) >= n_out
+        kinds = self.outliers.kinds(rng, n_out)
+        kp0[:n_out], kp1[:n_out], kinds = self._outliers(rng, s, R, t, X1[:n_out], kp0[:n_out],
+                                                         kp1[:n_out], kinds)
+        sigma = rng.uniform(*self.noise_px)
+        kp0 += sigma * rng.standard_normal(kp0.shape, dtype=np.float32)  # float32: 2x faster draws
+        kp1 += sigma * rng.standard_normal(kp1.shape, dtype=np.float32)
+        conf = self.confidence.sample(rng, is_inlier)
+        order = rng.permutation(n)  # no position carries the label
+        info = {"setting": s.name, "spacing": d, "outlier_ratio": n_out / max(n, 1),
+                "noise_px": float(sigma),
+                "outlier_kinds": {k: int((kinds == i).sum()) for i, k in enumerate(OUTLIER_KINDS)}}
+        return PairSample(kp0[order], kp1[order], conf[order], self.K, self.K, T_rel,
+                          is_inlier[order], info)
+
+    def _outliers(self, rng, s: Setting, R, t, X1, kp0, kp1, kinds):
+        """Replace the true matches ``(kp0, kp1) [M, 2]`` by outliers of ``kinds [M]``; returns
+        ``(kp0, kp1, kinds)``, kinds as finally drawn."""
+        kp0, kp1 = kp0.copy(), kp1.copy()
+        uni, near, rep = (kinds == 0), (kinds == 1), (kinds == 2)
+        kp0[uni] = self._random_pixels(rng, int(uni.sum()))
+        kp1[uni] = self._random_pixels(rng, int(uni.sum()))
+        shifted, seen = self._project((X1[rep] + self.outliers.repeat_shift(rng, s.scene.repeat_axes))
+                                      @ R.T + t)
+        rep_idx = np.flatnonzero(rep)
+        kp1[rep_idx[seen]] = shifted[seen]
+        near[rep_idx[~seen]] = True  # a shift that leaves image 2 becomes a near miss
+        w, h = self.size
+        kp1[near] = np.clip(self.outliers.near_miss(rng, kp1[near]), 0, [w - 1, h - 1])
+        return kp0, kp1, np.where(near, 1, kinds)
+
+
+def make_simulator(cfg) -> CorrespondenceSimulator:
+    """The simulator of a :class:`epigraph_vo.config.SimulatorConfig`."""
+    w, h = cfg.image_size
+    K = kitti_intrinsics(w, h) if not cfg.intrinsics else np.array(
+        [[cfg.intrinsics[0], 0, cfg.intrinsics[2]], [0, cfg.intrinsics[1], cfg.intrinsics[3]],
+         [0, 0, 1.0]])
+    kitti = Setting("kitti", KittiMotion(cfg.forward_m, cfg.turn_prob, cfg.yaw_rate_deg,
+                                         cfg.straight_yaw_deg, cfg.max_yaw_deg, cfg.pitch_roll_deg,
+                                         cfg.spacings),
+                    StreetScene(cfg.camera_height_m, cfg.street_half_width_m, cfg.depth_m,
+                                cfg.clutter_prob))
+    general = Setting("general", GeneralMotion(cfg.general_rotation_deg, cfg.general_baseline_m),
+                      FreeScene(cfg.depth_m))
+    modes = {"kitti": [(1.0, kitti)], "general": [(1.0, general)],
+             "mixed": [(1.0 - cfg.general_fraction, kitti), (cfg.general_fraction, general)]}
+    if cfg.mode not in modes:
+        raise SimulatorError(f"simulator mode '{cfg.mode}' unknown (kitti | general | mixed)")
+    return CorrespondenceSimulator(
+        K, (w, h), cfg.n_matches, modes[cfg.mode],
+        OutlierModel(cfg.outlier_mix, cfg.near_miss_px, cfg.repeat_period_m),
+        ConfidenceModel(cfg.conf_inlier, cfg.conf_outlier),
+        (cfg.outlier_min, cfg.outlier_max), cfg.pixel_noise_px)
+
+
+__all__ = ["CorrespondenceSimulator", "make_simulator", "kitti_intrinsics", "KittiMotion",
+           "GeneralMotion", "StreetScene", "FreeScene", "Setting", "OutlierModel",
+           "ConfidenceModel", "SimulatorError", "OUTLIER_KINDS", "KITTI_INTRINSICS"]
