@@ -127,7 +127,8 @@ def _check_stamps(path: Path, stamps: np.ndarray, lines: np.ndarray) -> None:
     if len(back):
         i = int(back[0]) + 1
         raise TrajectoryFileError(
-            f"{path}:{lines[i]}: stamp {stamps[i]!r} is not after the previous {stamps[i - 1]!r}")
+            f"{path}:{lines[i]}: stamp {float(stamps[i])!r} is not after the previous "
+            f"{float(stamps[i - 1])!r}")
 
 
 def detect_format(path: str | os.PathLike) -> str:
