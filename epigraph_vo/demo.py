@@ -15,10 +15,13 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "trajectory"
 OUT = Path("out") / "demo"
 
 
-def main(argv: list[str] | None = None) -> int:
-    return cli.main(["evaluate", "--gt", str(EXAMPLE / "gt.kitti"), "--est", str(EXAMPLE / "est.kitti"),
-                     "--align", "sim3", "--json", str(OUT / "metrics.json"),
-                     "--plot", str(OUT / "trajectory.png")])
+def main() -> int:
+    """Evaluate the example, Sim(3)-aligned (monocular scale); the CLI's exit code."""
+    return cli.main([
+        "evaluate", "--gt", str(EXAMPLE / "gt.kitti"), "--est", str(EXAMPLE / "est.kitti"),
+        "--align", "sim3", "--json", str(OUT / "metrics.json"),
+        "--plot", str(OUT / "trajectory.png"),
+    ])
 
 
 if __name__ == "__main__":

@@ -28,7 +28,8 @@ def pair(tmp_path):
     noisy = np.stack([T @ make_pose(so3_exp(rng.normal(0, 0.01, 3)), rng.normal(0, 0.1, 3))
                       for T in gt])
     write_kitti(tmp_path / "gt.kitti", gt)
-    write_tum(tmp_path / "est.tum", np.arange(40) * 0.1, apply_sim3(noisy, 0.3, np.eye(3), np.zeros(3)))
+    est = apply_sim3(noisy, 0.3, np.eye(3), np.zeros(3))  # monocular: another scale
+    write_tum(tmp_path / "est.tum", np.arange(40) * 0.1, est)
     return tmp_path / "gt.kitti", tmp_path / "est.tum"
 
 
@@ -85,7 +86,8 @@ def test_bad_input_is_one_line_naming_file_and_line_exit_2(pair, tmp_path, capsy
 def test_unwritable_output_is_a_user_error(pair, tmp_path, capsys):
     gt, est = pair
     (tmp_path / "file").write_text("")
-    rc = cli.main(["evaluate", "--gt", str(gt), "--est", str(est), "--json", str(tmp_path / "file" / "m.json")])
+    rc = cli.main(["evaluate", "--gt", str(gt), "--est", str(est),
+                   "--json", str(tmp_path / "file" / "m.json")])
     assert rc == 2 and "m.json: cannot write" in capsys.readouterr().err
 
 
@@ -108,3 +110,11 @@ def test_demo_evaluates_the_shipped_example(tmp_path, monkeypatch, capsys):
     assert metrics["length_m"] > 800 and metrics["kitti_t_rel"] is not None
     assert metrics["n_poses"] == len(read_kitti(demo.EXAMPLE / "gt.kitti"))
     assert Path("out/demo/trajectory.png").stat().st_size > 0
+
+
+def test_tum_stamps_that_disagree_are_warned_about(pair, tmp_path, caplog):
+    gt, est = pair
+    gt_tum = tmp_path / "gt.tum"
+    write_tum(gt_tum, np.arange(40) * 0.1 + 5.0, read_kitti(gt))
+    assert cli.main(["evaluate", "--gt", str(gt_tum), "--est", str(est)]) == 0
+    assert "est.tum:1: stamp 0.000000 differs" in caplog.text

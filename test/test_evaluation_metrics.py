@@ -58,10 +58,11 @@ def test_ape_ate_rpe_equal_evo_for_each_alignment(mode):
     R = evo_metrics.PoseRelation
     ape_t, ape_r = ape(gt, aligned)
     rpe_t, rpe_r = rpe(gt, aligned)
-    np.testing.assert_allclose(ape_t, evo_errors(evo_metrics.APE(R.translation_part), ref, path), atol=1e-6)
-    np.testing.assert_allclose(ape_r, evo_errors(evo_metrics.APE(R.rotation_angle_deg), ref, path), atol=1e-6)
-    np.testing.assert_allclose(rpe_t, evo_errors(evo_metrics.RPE(R.translation_part), ref, path), atol=1e-6)
-    np.testing.assert_allclose(rpe_r, evo_errors(evo_metrics.RPE(R.rotation_angle_deg), ref, path), atol=1e-6)
+    for ours, evo_metric in ((ape_t, evo_metrics.APE(R.translation_part)),
+                             (ape_r, evo_metrics.APE(R.rotation_angle_deg)),
+                             (rpe_t, evo_metrics.RPE(R.translation_part)),
+                             (rpe_r, evo_metrics.RPE(R.rotation_angle_deg))):
+        np.testing.assert_allclose(ours, evo_errors(evo_metric, ref, path), atol=1e-6)
 
     ape_metric = evo_metrics.APE(R.translation_part)
     ape_metric.process_data((ref, path))

@@ -45,15 +45,18 @@ def test_format_detection_comments_and_line_numbers(tmp_path):
     assert detect_format(f) == "tum"
 
 
+NAN_LINE = KITTI_LINE.replace("1", "nan", 1)
+
+
 @pytest.mark.parametrize("text, fmt, message", [
-    (f"{KITTI_LINE}\n1 0 0 0 0 1 0\n", "kitti", r"p:2: expected 12 numbers \(KITTI 3x4 pose\), got 7"),
+    (f"{KITTI_LINE}\n1 0 0 0 0 1 0\n", "kitti", r"p:2: expected 12 numbers \(KITTI 3x4 .*got 7"),
     (f"{KITTI_LINE}\n{KITTI_LINE.replace('0', 'x', 1)}\n", "kitti", r"p:2: 'x' is not a number"),
-    (f"{KITTI_LINE}\n\n{KITTI_LINE.replace('1', 'nan', 1)}\n", "kitti", r"p:3: non-finite value 'nan'"),
+    (f"{KITTI_LINE}\n\n{NAN_LINE}\n", "kitti", r"p:3: non-finite value 'nan'"),
     (f"{KITTI_LINE.replace('1', '2', 1)}\n", "kitti", r"p:1: rotation block is not a rotation"),
     ("-1 0 0 0 0 1 0 0 0 0 1 0\n", "kitti", r"p:1: rotation block is not a rotation .*det = -1"),
     ("# nothing\n\n", "kitti", r"p: no poses in file"),
     ("0.0 1 2 3 0 0 0 1\n0.1 1 2 3 0 0 0 2\n", "tum", r"p:2: quaternion norm 2 is not 1"),
-    ("0.2 1 2 3 0 0 0 1\n0.1 1 2 3 0 0 0 1\n", "tum", r"p:2: stamp 0.1 is not after the previous 0.2"),
+    ("0.2 1 2 3 0 0 0 1\n0.1 1 2 3 0 0 0 1\n", "tum", r"p:2: stamp 0.1 is not after .* 0.2"),
     ("0.0 1 2 3 0 0 0 1 9\n", None, r"p:1: 9 values: neither KITTI \(12\) nor TUM \(8\)"),
     ("0.0 1 2 3 0 0 0 1\n", "kitti", r"p:1: expected 12 numbers"),
 ])
@@ -77,7 +80,7 @@ def test_different_lengths_name_the_longer_file_and_first_unmatched_line(tmp_pat
     write_kitti(tmp_path / "gt.kitti", poses(5))
     write_kitti(tmp_path / "est.kitti", poses(3))
     gt, est = load_trajectory(tmp_path / "gt.kitti"), load_trajectory(tmp_path / "est.kitti")
-    with pytest.raises(TrajectoryFileError, match=r"gt.kitti:4: pose 4 has no match: gt.kitti has 5 "
-                                                  r"poses, .*est.kitti has 3"):
+    expected = r"gt.kitti:4: pose 4 has no match: gt.kitti has 5 poses, .*est.kitti has 3"
+    with pytest.raises(TrajectoryFileError, match=expected):
         check_same_length(gt, est)
     check_same_length(gt, gt)

@@ -7,6 +7,8 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.evaluation.align import ALIGN_MODES, DEFAULT_ALIGN, AlignmentError
 from epigraph_vo.evaluation.summary import EvaluationError, evaluate
@@ -25,9 +27,10 @@ class OutputError(EpigraphError):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gt", required=True, type=Path, help="ground-truth pose file")
-    parser.add_argument("--est", required=True, type=Path, help="estimated pose file, frame by frame")
+    parser.add_argument("--est", required=True, type=Path,
+                        help="estimated pose file, paired with gt frame by frame")
     parser.add_argument("--format", choices=FORMATS, default=None,
-                        help="pose file format (default: detected per file, 12 values = kitti, 8 = tum)")
+                        help="pose file format (default: per file, 12 values = kitti, 8 = tum)")
     parser.add_argument("--align", choices=ALIGN_MODES, default=DEFAULT_ALIGN,
                         help=f"alignment of the estimate before scoring (default: {DEFAULT_ALIGN})")
     parser.add_argument("--json", type=Path, default=None, metavar="OUT.json",
@@ -41,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     gt = load_trajectory(args.gt, args.format)
     est = load_trajectory(args.est, args.format)
     check_same_length(gt, est)
+    _warn_if_stamps_differ(gt, est)
     # 2. score
     result = _evaluate(gt, est, args.align)
     print(result.format_table())
@@ -63,6 +67,17 @@ def _writing(path: Path):
     except OSError as exc:
         raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     logger.info("wrote %s", path)
+
+
+def _warn_if_stamps_differ(gt, est, tolerance_s: float = 1e-3) -> None:
+    """Poses pair by order, not by time: say so where two TUM files disagree on the time."""
+    if gt.stamps is None or est.stamps is None:
+        return
+    off = np.flatnonzero(np.abs(gt.stamps - est.stamps) > tolerance_s)
+    if len(off):
+        i = int(off[0])
+        logger.warning("%s:%d: stamp %.6f differs from %s:%d (%.6f); poses are paired by order",
+                       est.path, est.lines[i], est.stamps[i], gt.path, gt.lines[i], gt.stamps[i])
 
 
 def _evaluate(gt, est, align: str):

@@ -18,7 +18,8 @@ class AlignmentError(EpigraphError):
     """Positions that determine no unique alignment (too few, or all on one line)."""
 
 
-def umeyama(src: np.ndarray, dst: np.ndarray, with_scale: bool) -> tuple[float, np.ndarray, np.ndarray]:
+def umeyama(src: np.ndarray, dst: np.ndarray,
+            with_scale: bool) -> tuple[float, np.ndarray, np.ndarray]:
     """Least-squares ``(s, R, t)`` with ``dst ~ s R src + t`` (Umeyama, IEEE PAMI 13(4), 1991).
 
     ``src``, ``dst``: ``[N, 3]`` corresponding points. Returns scale ``s`` (1 unless

@@ -92,7 +92,7 @@ def ate_rmse(gt: np.ndarray, est: np.ndarray) -> float:
 def rpe(gt: np.ndarray, est: np.ndarray, delta: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Relative pose error over ``delta`` frames: translation ``[N - delta]`` m, rotation degrees.
 
-    ``E_i = inv(inv(Q_i) Q_{i+d}) inv(P_i) P_{i+d}`` (Sturm et al. 2012), Q ground truth, P estimate.
+    ``E_i = inv(inv(Q_i) Q_{i+d}) inv(P_i) P_{i+d}`` (Sturm et al. 2012); Q gt, P estimate.
     """
     E = invert(relative_poses(gt, delta)) @ relative_poses(est, delta)
     return np.linalg.norm(E[:, :3, 3], axis=1), angle_deg(E[:, :3, :3])
