@@ -1,0 +1,36 @@
+"""`epigraph-vo render`: a procedural street drive written in the KITTI odometry layout."""
+from __future__ import annotations
+
+import argparse
+import logging
+
+NAME = "render"
+HELP = "render a procedural street sequence (KITTI odometry layout, exact ground truth)"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", required=True, help="dataset root: writes OUT/sequences/XX and OUT/poses/XX.txt")
+    parser.add_argument("--frames", type=int, required=True, help="number of frames (10 Hz, about 1 m apart)")
+    parser.add_argument("--seed", type=int, default=0, help="scene, motion and noise seed")
+    parser.add_argument("--size", type=int, nargs=2, default=(640, 192), metavar=("W", "H"),
+                        help="image size in pixels")
+    parser.add_argument("--exposure-jitter", type=float, default=0.0, metavar="X",
+                        help="per-frame gain drawn from [1-X, 1+X]")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="SIGMA",
+                        help="Gaussian sensor noise, grey levels")
+    parser.add_argument("--sequence", default="00", help="sequence name XX")
+    parser.add_argument("--force", action="store_true", help="replace OUT if it exists")
+
+
+def run(args: argparse.Namespace) -> int:
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.data.render.kitti_writer import write_kitti_layout
+
+    width, height = args.size
+    sequence = StreetSequence(args.frames, seed=args.seed, width=width, height=height,
+                              exposure_jitter=args.exposure_jitter, noise=args.noise)
+    seq_dir = write_kitti_layout(sequence, args.out, name=args.sequence, overwrite=args.force)
+    log.info("wrote %d frames to %s", len(sequence), seq_dir)
+    return 0

@@ -1,0 +1,128 @@
+"""The road and the drive: a centreline of straights, curves and turns, and a car camera on it.
+
+Scene frame ``S``: x, y on the ground, z up, metres. The car body frame has x forward, y left,
+z up; the camera is the optical frame (z forward, x right, y down), as in KITTI.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+ROAD_STEP = 0.25  # m between centreline samples
+CAMERA_HEIGHT = 1.65  # m above the road, KITTI's camera height
+LANE_OFFSET = -1.6  # m, the car drives right of the centreline
+FRAME_RATE = 10.0  # Hz, KITTI's
+SPEED = 1.0  # m per frame on a straight (10 m/s at 10 Hz)
+LOOKAHEAD = 220.0  # m of road built beyond the last camera position
+
+# Optical frame axes in the body frame: camera x = -body y, camera y = -body z, camera z = body x
+R_BODY_CAMERA = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class Centreline:
+    """The road's centreline sampled every ``ROAD_STEP`` metres.
+
+    s: ``[M]`` arc length (m); xy: ``[M, 2]`` scene frame (m); heading: ``[M]`` (rad, from x);
+    curvature: ``[M]`` (1/m, positive turns left).
+    """
+
+    s: np.ndarray
+    xy: np.ndarray
+    heading: np.ndarray
+    curvature: np.ndarray
+
+    def at(self, s: np.ndarray):
+        """Point ``[N, 2]``, heading ``[N]`` and curvature ``[N]`` at arc lengths ``s`` ``[N]``."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        xy = np.column_stack([np.interp(s, self.s, self.xy[:, 0]), np.interp(s, self.s, self.xy[:, 1])])
+        return xy, np.interp(s, self.s, self.heading), np.interp(s, self.s, self.curvature)
+
+    @property
+    def length(self) -> float:
+        return float(self.s[-1])
+
+
+def _segments(length: float, rng: np.random.Generator) -> list[tuple[float, float]]:
+    """(length m, curvature 1/m) pieces: a straight start, then straights, bends and 90 deg turns."""
+    pieces = [(40.0, 0.0)]
+    total = 40.0
+    while total < length:
+        kind = rng.choice(3, p=[0.4, 0.4, 0.2])
+        if kind == 0:
+            piece = (rng.uniform(30.0, 80.0), 0.0)
+        elif kind == 1:
+            piece = (rng.uniform(30.0, 70.0), rng.choice([-1, 1]) / rng.uniform(60.0, 160.0))
+        else:
+            radius = rng.uniform(16.0, 24.0)
+            piece = (0.5 * np.pi * radius, rng.choice([-1, 1]) / radius)
+        pieces.append(piece)
+        total += piece[0]
+    return pieces
+
+
+def make_centreline(length: float, rng: np.random.Generator) -> Centreline:
+    """A random road of at least ``length`` metres starting at the origin along +x."""
+    pieces = _segments(length, rng)
+    kappa = np.concatenate([np.full(int(round(n / ROAD_STEP)), k) for n, k in pieces])
+    # A moving average makes transition curves: curvature ramps over 8 m as on real roads
+    window = int(8.0 / ROAD_STEP)
+    kappa = np.convolve(np.pad(kappa, window, mode="edge"), np.ones(window) / window, "same")
+    kappa = kappa[window:-window]
+    heading = np.concatenate([[0.0], np.cumsum(kappa[:-1]) * ROAD_STEP])
+    steps = np.column_stack([np.cos(heading[:-1]), np.sin(heading[:-1])]) * ROAD_STEP
+    xy = np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
+    s = np.arange(len(kappa)) * ROAD_STEP
+    return Centreline(s=s, xy=xy, heading=heading, curvature=kappa)
+
+
+def _wobble(rng: np.random.Generator, x: np.ndarray, amplitude: float, periods) -> np.ndarray:
+    """A smooth zero-mean signal: a few sinusoids of random phase over ``x``."""
+    out = np.zeros_like(x, dtype=float)
+    for period in periods:
+        out += np.sin(2.0 * np.pi * x / period + rng.uniform(0, 2 * np.pi))
+    return amplitude * out / len(periods)
+
+
+def _rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """Body-to-scene rotation ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return Rz @ Ry @ Rx
+
+
+def drive(road: Centreline, n_frames: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Arc lengths ``[N]`` and camera poses ``T_S_C`` ``[N, 4, 4]`` of a car driving the road.
+
+    About 1 m per frame at 10 Hz, slower in turns; a lateral weave within the lane; pitch and
+    roll of a few tenths of a degree (road and suspension), roll leaning out of curves.
+    """
+    frames = np.arange(n_frames, dtype=float)
+    speed_noise = _wobble(rng, frames, 0.15, (37.0, 61.0))
+    s = np.zeros(n_frames)
+    for i in range(1, n_frames):
+        _, _, k = road.at(s[i - 1])
+        s[i] = s[i - 1] + np.clip(SPEED + speed_noise[i] - 8.0 * abs(k[0]), 0.45, 1.35)
+    lateral = LANE_OFFSET + _wobble(rng, s, 0.15, (45.0, 70.0))
+    height = CAMERA_HEIGHT + _wobble(rng, s, 0.015, (6.0, 11.0))
+    pitch = np.radians(_wobble(rng, s, 0.5, (9.0, 23.0, 41.0)))
+    xy, heading, kappa = road.at(s)
+    # The body leans out of a curve: about 1 deg at 5 m/s^2 lateral acceleration
+    roll = np.radians(_wobble(rng, s, 0.4, (13.0, 29.0)) + 20.0 * kappa)
+    d_lateral = np.gradient(lateral, s) if n_frames > 1 else np.zeros(1)
+    yaw = heading + np.arctan(d_lateral)
+    normal = np.column_stack([-np.sin(heading), np.cos(heading)])
+    position = np.column_stack([xy + normal * lateral[:, None], height])
+    poses = np.repeat(np.eye(4)[None], n_frames, axis=0)
+    for i in range(n_frames):
+        poses[i, :3, :3] = _rotation(yaw[i], pitch[i], roll[i]) @ R_BODY_CAMERA
+        poses[i, :3, 3] = position[i]
+    return s, poses
+
+
+def road_length_for(n_frames: int) -> float:
+    """Metres of road a drive of ``n_frames`` needs, with the look-ahead the camera sees."""
+    return 1.35 * max(n_frames, 1) + LOOKAHEAD
