@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epigraph_vo.geometry import make_pose, quat_to_rot, rot_to_quat, so3_log
+from epigraph_vo.geometry import make_pose, quat_to_rot, rot_to_quat
 
 ENCODINGS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
 
@@ -52,35 +52,3 @@ def pose_to_msg(T: np.ndarray, pose_msg) -> None:
 def pose_from_msg(pose_msg) -> np.ndarray:
     o, p = pose_msg.orientation, pose_msg.position
     return make_pose(quat_to_rot(np.array([o.w, o.x, o.y, o.z])), [p.x, p.y, p.z])
-
-
-def extrinsic_to_T(values) -> np.ndarray:
-    """``[x, y, z, qw, qx, qy, qz]`` (the ``ros.base_to_camera`` parameter) -> ``T_base_cam``."""
-    v = np.asarray(values, dtype=float).reshape(-1)
-    if v.size != 7 or not np.all(np.isfinite(v)) or np.linalg.norm(v[3:]) < 1e-9:
-        raise ValueError(f"ros.base_to_camera must be 7 numbers x y z qw qx qy qz, got {list(v)}")
-    return make_pose(quat_to_rot(v[3:]), v[:3])
-
-
-def camera_to_base(T_odom_cam: np.ndarray, cov: np.ndarray, T_delta: np.ndarray, T_base_cam: np.ndarray):
-    """The camera's odometry expressed for the robot's base frame.
-
-    odom is the base frame at the first image, so ``T_odom_base = T_bc @ T_c0_c @ inv(T_bc)``; the
-    covariance and the per-frame motion are rotated into the base axes (rotation-only adjoint,
-    exact for the orientation block and for a camera at the base origin).
-    """
-    T_cb = np.linalg.inv(T_base_cam)
-    T_odom_base = T_base_cam @ T_odom_cam @ T_cb
-    delta_base = T_base_cam @ T_delta @ T_cb
-    R = T_base_cam[:3, :3]
-    A = np.zeros((6, 6))
-    A[:3, :3] = R
-    A[3:, 3:] = R
-    return T_odom_base, A @ cov @ A.T, delta_base
-
-
-def twist_from_delta(delta: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Linear (m/s) and angular (rad/s) velocity in the moving frame from one frame's motion."""
-    if dt <= 0:
-        return np.zeros(3), np.zeros(3)
-    return delta[:3, 3] / dt, so3_log(delta[:3, :3]) / dt

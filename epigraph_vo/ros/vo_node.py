@@ -30,9 +30,9 @@ from std_srvs.srv import Trigger
 
 from epigraph_vo import config as config_mod
 from epigraph_vo.data.frame import Frame
-from epigraph_vo.ros.conversions import (UnsupportedImage, camera_info_to_K, camera_to_base,
-                                         extrinsic_to_T, image_to_gray, pose_to_msg,
-                                         stamp_to_sec, twist_from_delta)
+from epigraph_vo.odometry.base_frame import camera_to_base, extrinsic_to_T, twist_from_delta
+from epigraph_vo.ros.conversions import (UnsupportedImage, camera_info_to_K, image_to_gray,
+                                         pose_to_msg, stamp_to_sec)
 
 WARN_PERIOD_S = 5.0  # throttle for repeated warnings
 UNKNOWN_VARIANCE = 1e6  # twist variance when it cannot be computed (first frame)

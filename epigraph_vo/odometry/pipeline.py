@@ -1,0 +1,140 @@
+"""Offline odometry over a sequence: run the core, write the poses, evaluate, save what was used.
+
+``OdometryPipeline.run()`` reads as its steps (after KISS-ICP's pipeline): run the core on every
+frame, write the trajectory (KITTI and TUM, one pose per image, in order, so it lines up with the
+ground truth line by line), write the odometry as a bag, save the config used and the timings,
+and evaluate against the ground truth when there is one. The result folder is written under a
+temporary name and renamed at the end, so an interrupted run leaves no half-written results.
+"""
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from epigraph_vo import config as config_mod
+from epigraph_vo.files import atomic_path
+from epigraph_vo.odometry.estimate import OdometryEstimate
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class PipelineResult:
+    """What a replay produced. poses: ``[N, 4, 4]`` T_odom_cam; stamps: ``[N]`` s."""
+
+    out_dir: Path
+    stamps: np.ndarray
+    poses: np.ndarray
+    n_lost: int
+    timing: dict
+    metrics: dict | None = None
+    table: str = ""
+    extra: dict = field(default_factory=dict)
+
+
+def summarize_ms(values: Sequence[float]) -> dict:
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if v.size == 0:
+        return {"n": 0}
+    return {"n": int(v.size), "mean": float(v.mean()), "median": float(np.median(v)),
+            "p90": float(np.percentile(v, 90)), "max": float(v.max())}
+
+
+class OdometryPipeline:
+    """Run :class:`~epigraph_vo.odometry.VisualOdometry` over ``frames`` and write ``out_dir``.
+
+    frames: an iterable of ``Frame`` (with ``len`` for the progress bar where it has one).
+    gt: optional ``[N, 4, 4]`` ground-truth ``T_w_c`` at the same images, in order.
+    """
+
+    def __init__(self, frames: Iterable, cfg, out_dir: str | Path, gt: np.ndarray | None = None,
+                 vo=None, progress: bool = True, bag_storage: str = "mcap"):
+        self.frames = frames
+        self.cfg = cfg
+        self.out_dir = Path(out_dir)
+        self.gt = gt
+        self.progress = progress
+        self.bag_storage = bag_storage
+        if vo is None:
+            from epigraph_vo.odometry.visual_odometry import VisualOdometry
+            vo = VisualOdometry(cfg)
+        self.vo = vo
+        self.estimates: list[OdometryEstimate] = []
+
+    def run(self) -> PipelineResult:
+        self._run_odometry()
+        with atomic_path(self.out_dir) as tmp:
+            tmp.mkdir()
+            self._write_poses(tmp)
+            self._write_odometry_bag(tmp)
+            config_mod.save(self.cfg, tmp / "config_used.yaml")
+            timing = self._write_timing(tmp)
+            metrics, table = self._evaluate(tmp)
+        return PipelineResult(self.out_dir, self._stamps(), self._poses(),
+                              sum(e.lost for e in self.estimates), timing, metrics, table)
+
+    # -- steps ---------------------------------------------------------------------------------
+
+    def _run_odometry(self) -> None:
+        from tqdm import tqdm
+
+        total = len(self.frames) if hasattr(self.frames, "__len__") else None
+        with tqdm(self.frames, total=total, desc="odometry", unit="frame", disable=not self.progress) as bar:
+            for frame in bar:
+                est = self.vo.process(frame)
+                self.estimates.append(est)
+                if est.lost:
+                    log.warning("frame %d (t=%.3f): tracking lost: %s", len(self.estimates) - 1,
+                                est.stamp, est.message)
+
+    def _stamps(self) -> np.ndarray:
+        return np.array([e.stamp for e in self.estimates], dtype=float)
+
+    def _poses(self) -> np.ndarray:
+        return np.stack([e.T_odom_cam for e in self.estimates]) if self.estimates else np.zeros((0, 4, 4))
+
+    def _write_poses(self, out: Path) -> None:
+        from epigraph_vo.evaluation import write_kitti, write_tum
+
+        write_kitti(out / "trajectory.kitti", self._poses())
+        write_tum(out / "trajectory.tum", self._stamps(), self._poses())
+
+    def _write_odometry_bag(self, out: Path) -> None:
+        from epigraph_vo.data.bag import write_odometry_bag
+
+        write_odometry_bag(out / "odometry", self.estimates, self.cfg.ros, storage=self.bag_storage)
+
+    def _write_timing(self, out: Path) -> dict:
+        stages = sorted({k for e in self.estimates for k in e.timing_ms})
+        per_frame = {k: [e.timing_ms.get(k) for e in self.estimates] for k in stages}
+        timing = {"per_frame_ms": per_frame, "summary_ms": {k: summarize_ms(v) for k, v in per_frame.items()},
+                  "n_frames": len(self.estimates), "n_lost": sum(e.lost for e in self.estimates),
+                  "n_keyframes": sum(e.is_keyframe for e in self.estimates)}
+        extra = getattr(self.vo, "timing_extra", None)
+        if callable(extra):
+            timing.update(extra())
+        (out / "timing.json").write_text(json.dumps(timing, indent=1))
+        return timing
+
+    def _evaluate(self, out: Path) -> tuple[dict | None, str]:
+        if self.gt is None:
+            return None, ""
+        from epigraph_vo.evaluation import evaluate
+        from epigraph_vo.evaluation.plot import plot_evaluation
+
+        est = self._poses()
+        if len(self.gt) != len(est):
+            log.warning("ground truth has %d poses for %d images: not evaluated", len(self.gt), len(est))
+            return None, ""
+        result = evaluate(self.gt, est, "sim3")
+        metrics = result.to_dict()
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+        table = result.format_table()
+        (out / "metrics.txt").write_text(table + "\n")
+        plot_evaluation(result, out / "trajectory.png", title=self.out_dir.name)
+        return metrics, table
