@@ -1,0 +1,309 @@
+"""rosbag2 bags with ``rosbags`` (no ROS install needed): write camera bags, read frames back.
+
+A camera bag holds, with the ROS 2 Jazzy message definitions (``Stores.ROS2_JAZZY``):
+
+- ``camera/image_raw``: sensor_msgs/msg/Image, mono8 (or ``camera/image_raw/compressed``:
+  sensor_msgs/msg/CompressedImage, png);
+- ``camera/camera_info``: sensor_msgs/msg/CameraInfo, one per image;
+- ``ground_truth``: nav_msgs/msg/Odometry, pose ``T_w_c`` in frame ``odom`` (the first camera),
+  child frame ``camera_optical``, when the sequence has poses.
+
+Stamps are the capture times of ``times.txt`` plus ``EPOCH_OFFSET_S``, because a zero stamp
+means "latest" to tf2; the bag's receive time of each message equals its header stamp.
+Bags are written under a temporary name and renamed when complete.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from epigraph_vo.config import RosConfig
+from epigraph_vo.data.frame import Frame
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.files import atomic_path
+
+IMAGE_TOPIC = RosConfig().image_topic
+COMPRESSED_SUFFIX = "/compressed"  # image_transport's name for the compressed twin of a topic
+CAMERA_INFO_TOPIC = RosConfig().camera_info_topic
+GROUND_TRUTH_TOPIC = "ground_truth"
+ODOM_FRAME = RosConfig().odom_frame
+CAMERA_FRAME = "camera_optical"
+EPOCH_OFFSET_S = 1_600_000_000  # 2020-09-13T12:26:40Z: KITTI's t = 0 becomes this ROS time
+STORAGES = ("mcap", "sqlite3")
+BAG_VERSION = 9  # the rosbag2 metadata version Jazzy writes
+
+IMAGE = "sensor_msgs/msg/Image"
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+ODOMETRY = "nav_msgs/msg/Odometry"
+CHANNELS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
+
+
+class BagError(EpigraphError):
+    """A bag that cannot be written or read, or that lacks the topics asked for."""
+
+
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def _ns(stamp_s: float) -> int:
+    return int(round(stamp_s * 1e9))
+
+
+# -- messages ------------------------------------------------------------------------------------
+
+
+class _Messages:
+    """Builds Jazzy messages from arrays with one typestore."""
+
+    def __init__(self, typestore):
+        self.ts = typestore
+        self.T = typestore.types
+
+    def header(self, stamp_ns: int, frame_id: str):
+        stamp = self.T["builtin_interfaces/msg/Time"](sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9)
+        return self.T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+    def image(self, stamp_ns: int, image: np.ndarray):
+        h, w = image.shape
+        return self.T[IMAGE](header=self.header(stamp_ns, CAMERA_FRAME), height=h, width=w, encoding="mono8",
+                             is_bigendian=0, step=w, data=np.ascontiguousarray(image, np.uint8).reshape(-1))
+
+    def compressed(self, stamp_ns: int, image: np.ndarray):
+        import cv2
+
+        ok, png = cv2.imencode(".png", image)
+        if not ok:
+            raise BagError("cannot encode an image as png")
+        return self.T[COMPRESSED_IMAGE](header=self.header(stamp_ns, CAMERA_FRAME), format="mono8; png compressed",
+                                        data=png.reshape(-1))
+
+    def camera_info(self, stamp_ns: int, K: np.ndarray, shape: tuple[int, int]):
+        roi = self.T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+        P = np.hstack([np.asarray(K, float), np.zeros((3, 1))])
+        return self.T[CAMERA_INFO](header=self.header(stamp_ns, CAMERA_FRAME), height=shape[0], width=shape[1],
+                                   distortion_model="plumb_bob", d=np.zeros(5), k=np.asarray(K, float).reshape(-1),
+                                   r=np.eye(3).reshape(-1), p=P.reshape(-1), binning_x=0, binning_y=0, roi=roi)
+
+    def odometry(self, stamp_ns: int, T: np.ndarray, frame_id: str, child_frame_id: str,
+                 pose_cov: np.ndarray | None = None, linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0),
+                 twist_cov: np.ndarray | None = None):
+        """nav_msgs/Odometry with pose ``T [4, 4]``; quaternion reordered to ROS's ``(x, y, z, w)``."""
+        from epigraph_vo.geometry import rot_to_quat
+
+        g = "geometry_msgs/msg/"
+        w, x, y, z = rot_to_quat(np.asarray(T)[:3, :3])
+        pose = self.T[g + "Pose"](position=self.T[g + "Point"](x=T[0, 3], y=T[1, 3], z=T[2, 3]),
+                                  orientation=self.T[g + "Quaternion"](x=x, y=y, z=z, w=w))
+        twist = self.T[g + "Twist"](linear=self.T[g + "Vector3"](x=linear[0], y=linear[1], z=linear[2]),
+                                    angular=self.T[g + "Vector3"](x=angular[0], y=angular[1], z=angular[2]))
+        zeros = np.zeros(36)
+        return self.T[ODOMETRY](
+            header=self.header(stamp_ns, frame_id), child_frame_id=child_frame_id,
+            pose=self.T[g + "PoseWithCovariance"](pose=pose, covariance=zeros if pose_cov is None else
+                                                  np.asarray(pose_cov, float).reshape(-1)),
+            twist=self.T[g + "TwistWithCovariance"](twist=twist, covariance=zeros if twist_cov is None else
+                                                    np.asarray(twist_cov, float).reshape(-1)))
+
+
+# -- writing -------------------------------------------------------------------------------------
+
+
+def _writer(path: Path, storage: str):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    if storage not in STORAGES:
+        raise BagError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    return Writer(path, version=BAG_VERSION, storage_plugin=plugin)
+
+
+def write_camera_bag(out: str | os.PathLike, frames: Iterable[Frame], poses: np.ndarray | None = None,
+                     storage: str = "mcap", compressed: bool = False, progress: bool = True) -> Path:
+    """Write ``frames`` (and ground-truth ``T_w_c [N, 4, 4]`` at the same images) as a bag at ``out``.
+
+    Frame stamps get ``EPOCH_OFFSET_S`` added. ``out`` appears only when the bag is complete; an
+    existing bag there is replaced. Returns ``out``.
+    """
+    from tqdm import tqdm
+
+    ts = _typestore()
+    make = _Messages(ts)
+    image_topic = IMAGE_TOPIC + COMPRESSED_SUFFIX if compressed else IMAGE_TOPIC
+    total = len(frames) if hasattr(frames, "__len__") else None
+    if poses is not None and total is not None and len(poses) != total:
+        raise BagError(f"{len(poses)} poses for {total} images")
+    with atomic_path(out) as tmp, _writer(tmp, storage) as writer:
+        image_conn = writer.add_connection(image_topic, COMPRESSED_IMAGE if compressed else IMAGE, typestore=ts)
+        info_conn = writer.add_connection(CAMERA_INFO_TOPIC, CAMERA_INFO, typestore=ts)
+        gt_conn = writer.add_connection(GROUND_TRUTH_TOPIC, ODOMETRY, typestore=ts) if poses is not None else None
+        for i, frame in enumerate(tqdm(frames, total=total, desc="bag", unit="frame", disable=not progress)):
+            ns = _ns(frame.stamp + EPOCH_OFFSET_S)
+            msg = make.compressed(ns, frame.image) if compressed else make.image(ns, frame.image)
+            writer.write(image_conn, ns, ts.serialize_cdr(msg, image_conn.msgtype))
+            writer.write(info_conn, ns, ts.serialize_cdr(make.camera_info(ns, frame.K, frame.image.shape), CAMERA_INFO))
+            if gt_conn is not None:
+                gt = make.odometry(ns, poses[i], ODOM_FRAME, CAMERA_FRAME)
+                writer.write(gt_conn, ns, ts.serialize_cdr(gt, ODOMETRY))
+    return Path(out)
+
+
+def write_odometry_bag(out: str | os.PathLike, estimates, ros: RosConfig, storage: str = "mcap") -> Path:
+    """Write odometry estimates as nav_msgs/Odometry on ``ros.odom_topic``, as the node publishes them.
+
+    estimates: a sequence of :class:`~epigraph_vo.odometry.estimate.OdometryEstimate`. The pose,
+    covariance and twist are those of ``ros.child_frame`` (``ros.base_to_camera`` applied) in
+    ``ros.odom_frame``; stamps are the estimates' image stamps.
+    """
+    from epigraph_vo.odometry.base_frame import camera_to_base, extrinsic_to_T, twist_from_delta
+
+    ts = _typestore()
+    make = _Messages(ts)
+    T_base_cam = extrinsic_to_T(ros.base_to_camera)
+    with atomic_path(out) as tmp, _writer(tmp, storage) as writer:
+        conn = writer.add_connection(ros.odom_topic, ODOMETRY, typestore=ts)
+        previous = None
+        for est in estimates:
+            T, cov, delta = camera_to_base(est.T_odom_cam, est.covariance, est.T_delta, T_base_cam)
+            _, delta_cov, _ = camera_to_base(est.T_odom_cam, est.delta_covariance, est.T_delta, T_base_cam)
+            dt = est.stamp - previous if previous is not None else 0.0
+            linear, angular = twist_from_delta(delta, dt)
+            twist_cov = delta_cov / dt ** 2 if dt > 0 else None
+            ns = _ns(est.stamp)
+            msg = make.odometry(ns, T, ros.odom_frame, ros.child_frame, cov, linear, angular, twist_cov)
+            writer.write(conn, ns, ts.serialize_cdr(msg, ODOMETRY))
+            previous = est.stamp
+    return Path(out)
+
+
+# -- reading -------------------------------------------------------------------------------------
+
+
+def _open(path: Path):
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    if not (path / "metadata.yaml").is_file():
+        raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)")
+    reader = AnyReader([path], default_typestore=_typestore())
+    try:
+        reader.open()
+    except (AnyReaderError, OSError, ValueError, KeyError) as exc:
+        raise BagError(f"{path}: cannot read the bag ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})") \
+            from None
+    return reader
+
+
+def _topics_present(reader) -> str:
+    return ", ".join(f"{c.topic} ({c.msgtype})" for c in reader.connections) or "none"
+
+
+def check_bag(path: str | os.PathLike) -> None:
+    """Raise :class:`BagError` (one line naming the bag) unless ``path`` is a readable rosbag2 bag."""
+    _open(Path(path)).close()
+
+
+def _decode_image(msg, msgtype: str) -> np.ndarray:
+    """sensor_msgs Image (mono8, bgr8, rgb8) or CompressedImage (png, jpeg) -> ``uint8 [H, W]`` grey."""
+    import cv2
+
+    if msgtype == COMPRESSED_IMAGE:
+        image = cv2.imdecode(np.asarray(msg.data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise BagError(f"a compressed image ({msg.format!r}) cannot be decoded")
+        return image
+    channels = CHANNELS.get(msg.encoding)
+    if channels is None:
+        raise BagError(f"image encoding {msg.encoding!r} is not supported (use {', '.join(CHANNELS)})")
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.asarray(msg.data, np.uint8)
+    if step < w * channels or data.size < h * step:
+        raise BagError(f"a {w}x{h} {msg.encoding} image has step {step} and {data.size} bytes")
+    image = data[:h * step].reshape(h, step)[:, :w * channels].reshape(h, w, channels)
+    if channels == 1:
+        return image[:, :, 0].copy()
+    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if msg.encoding == "bgr8" else cv2.COLOR_RGB2GRAY)
+
+
+def _stamp(msg) -> float:
+    return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+
+
+class BagSequence:
+    """The frames of a rosbag2 bag, in order: iterating yields :class:`Frame` (stamp, grey image, K).
+
+    image_topic: a sensor_msgs/Image topic, or its ``/compressed`` CompressedImage twin (tried
+    when the raw topic is absent). K comes from the first message on ``camera_info_topic`` unless
+    given. ``len()`` is the number of image messages.
+    """
+
+    def __init__(self, path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
+                 camera_info_topic: str = CAMERA_INFO_TOPIC, K: np.ndarray | None = None):
+        self.path = Path(path)
+        reader = _open(self.path)
+        try:
+            self.image_topic, self.image_type, self._count = self._find_images(reader, image_topic)
+            self.K = np.asarray(K, float).reshape(3, 3) if K is not None else self._read_K(reader, camera_info_topic)
+        finally:
+            reader.close()
+
+    def _find_images(self, reader, topic: str):
+        wanted = [topic.lstrip("/"), topic.lstrip("/") + COMPRESSED_SUFFIX]
+        for name in wanted:
+            conns = [c for c in reader.connections if c.topic.lstrip("/") == name]
+            if conns and conns[0].msgtype in (IMAGE, COMPRESSED_IMAGE):
+                return conns[0].topic, conns[0].msgtype, sum(c.msgcount for c in conns)
+        raise BagError(f"{self.path}: no image topic '{wanted[0]}' or '{wanted[1]}'; "
+                       f"topics present: {_topics_present(reader)}")
+
+    def _read_K(self, reader, topic: str) -> np.ndarray:
+        conns = [c for c in reader.connections if c.topic.lstrip("/") == topic.lstrip("/")]
+        for conn, _, raw in reader.messages(connections=conns):
+            K = np.asarray(reader.deserialize(raw, conn.msgtype).k, float).reshape(3, 3)
+            if K[0, 0] > 0 and K[1, 1] > 0:
+                return K
+        raise BagError(f"{self.path}: no usable CameraInfo on '{topic}' (pass the intrinsics instead); "
+                       f"topics present: {_topics_present(reader)}")
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self) -> Iterator[Frame]:
+        reader = _open(self.path)
+        try:
+            conns = [c for c in reader.connections if c.topic == self.image_topic]
+            for conn, _, raw in reader.messages(connections=conns):
+                msg = reader.deserialize(raw, conn.msgtype)
+                try:
+                    image = _decode_image(msg, conn.msgtype)
+                except BagError as exc:
+                    raise BagError(f"{self.path}: {self.image_topic} at t={_stamp(msg):.6f}: {exc}") from None
+                yield Frame(stamp=_stamp(msg), image=image, K=self.K.copy())
+        finally:
+            reader.close()
+
+
+def read_ground_truth(path: str | os.PathLike, topic: str = GROUND_TRUTH_TOPIC) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps ``[N]`` (s) and poses ``T_w_c [N, 4, 4]`` of the nav_msgs/Odometry messages on ``topic``."""
+    from epigraph_vo.geometry import make_pose, quat_to_rot
+
+    path = Path(path)
+    reader = _open(path)
+    try:
+        conns = [c for c in reader.connections if c.topic.lstrip("/") == topic.lstrip("/")]
+        if not conns:
+            raise BagError(f"{path}: no ground-truth topic '{topic}'; topics present: {_topics_present(reader)}")
+        stamps, poses = [], []
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            stamps.append(_stamp(msg))
+            poses.append(make_pose(quat_to_rot(np.array([q.w, q.x, q.y, q.z])), [p.x, p.y, p.z]))
+    finally:
+        reader.close()
+    return np.array(stamps), np.stack(poses) if poses else np.zeros((0, 4, 4))
