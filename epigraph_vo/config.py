@@ -40,6 +40,9 @@ class MatcherConfig:
     loftr_pretrained: str = "outdoor"  # outdoor | indoor (kornia's pretrained sets)
     loftr_weights: str = ""  # local checkpoint path; empty = kornia's download where online
     loftr_fp16: bool = True  # half precision on CUDA
+    loftr_max_side: int = 1024  # resize so the longer side is at most this (0 = keep; always x8)
+    loftr_threshold: float = 0.2  # LoFTR coarse match score threshold (kornia's default)
+    cache_frames: int = 4  # frames whose features are kept for reuse across pairs (LRU)
     xfeat_top_k: int = 4096  # XFeat* keypoints per frame
 
 
@@ -55,6 +58,8 @@ class GraphConfig:
     e0_iterations: int = 64  # ransac: hypotheses drawn for E0
     min_nodes: int = 16  # fewer nodes after pruning triggers the documented fallback
     extra_features: bool = False  # append confidence and flow to the 6-D node features
+    radius_max_neighbors: int = 32  # radius variant: cap on neighbours per node (bounds memory)
+    e0_seed: int = 0  # ransac: seed of the minimal-sample draws (reproducible graphs)
 
 
 @dataclass

@@ -26,11 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from epigraph_vo.data.render import StreetSequence
-    from epigraph_vo.data.render.kitti_writer import write_kitti_layout
+    from epigraph_vo.data.kitti_writer import write_kitti_sequence
 
     width, height = args.size
     sequence = StreetSequence(args.frames, seed=args.seed, width=width, height=height,
                               exposure_jitter=args.exposure_jitter, noise=args.noise)
-    seq_dir = write_kitti_layout(sequence, args.out, name=args.sequence, overwrite=args.force)
+    seq_dir = write_kitti_sequence(args.out, sequence, name=args.sequence, poses=sequence.poses,
+                                   overwrite=args.force)
     log.info("wrote %d frames to %s", len(sequence), seq_dir)
     return 0

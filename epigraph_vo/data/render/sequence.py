@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.render.renderer import StreetRenderer
 from epigraph_vo.data.render.scene import layout_street
 from epigraph_vo.data.render.trajectory import FRAME_RATE, drive, make_centreline, road_length_for
@@ -29,7 +30,7 @@ def kitti_like_intrinsics(width: int, height: int) -> np.ndarray:
 
 
 class StreetSequence:
-    """``n_frames`` images of a procedural street; ``seq[i]`` renders image ``i`` as ``uint8 [H, W]``.
+    """``n_frames`` images of a procedural street; ``seq[i]`` renders the :class:`Frame` of image ``i``.
 
     exposure_jitter: per-frame gain drawn uniformly from ``[1 - x, 1 + x]``. noise: standard
     deviation of Gaussian sensor noise in grey levels (0..255). Same seed, same images.
@@ -62,9 +63,13 @@ class StreetSequence:
     def __len__(self) -> int:
         return len(self.poses_scene)
 
-    def __getitem__(self, index: int) -> np.ndarray:
+    def __getitem__(self, index: int) -> Frame:
         if not 0 <= index < len(self):
             raise IndexError(index)
+        return Frame(stamp=float(self.stamps[index]), image=self.image(index), K=self.K.copy())
+
+    def image(self, index: int) -> np.ndarray:
+        """Image ``index`` as ``uint8 [H, W]``, with its exposure gain and sensor noise."""
         image = self.renderer.render(self.poses_scene[index])
         rng = np.random.default_rng([self.seed, index])  # per frame, so frames render in any order
         gain = 1.0 + rng.uniform(-self.exposure_jitter, self.exposure_jitter)
