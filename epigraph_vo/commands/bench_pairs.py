@@ -1,0 +1,76 @@
+"""`epigraph-vo bench-pairs`: every pose solver on the same fresh simulated pairs, per outlier ratio."""
+from __future__ import annotations
+
+import json
+import logging
+
+NAME = "bench-pairs"
+HELP = ("compare the network models and heads with OpenCV RANSAC and USAC_MAGSAC on the same "
+        "fresh simulated pairs (median DRE/DTE, success rate, pose AUC, time per pair)")
+# Training streams use seeds < 1000 (TrainConfig.data.seed); this one is never trained on.
+DEFAULT_SEED = 2026_12
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--outliers", default="0,0.3,0.5,0.7,0.9",
+                        help="comma-separated outlier ratios, one group of pairs each")
+    parser.add_argument("--pairs", type=int, default=100, help="pairs per outlier ratio")
+    parser.add_argument("--models", default="all",
+                        help="'all' or comma-separated solver names: ransac, magsac and the "
+                             "network's MODEL/HEAD names (e.g. gcn3gat/nullspace)")
+    parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                        help=f"simulator stream (default {DEFAULT_SEED}); training uses seeds "
+                             "< 1000, so keep this >= 1000 for an unseen test set")
+    parser.add_argument("--config", default=None,
+                        help="YAML config (solver thresholds, graph settings; simulator defaults "
+                             "from SimulatorConfig)")
+    parser.add_argument("--json", action="store_true",
+                        help="also print the results as one JSON object on the last line")
+
+
+def _ratios(text: str) -> list[float]:
+    from epigraph_vo.data.simulator import SimulatorError
+    try:
+        ratios = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SimulatorError(f"--outliers: not a list of numbers: '{text}'") from None
+    if not ratios or any(not 0.0 <= r < 1.0 for r in ratios):
+        raise SimulatorError(f"--outliers: ratios must lie in [0, 1), got '{text}'")
+    return ratios
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from epigraph_vo import config
+    from epigraph_vo.data.simulator import make_simulator
+    from epigraph_vo.evaluation.pair_benchmark import markdown_table, run_benchmark, select_solvers
+
+    cfg = config.load(args.config)
+    sim_cfg = config.SimulatorConfig()
+    solvers = select_solvers(cfg, args.models)
+    sim = make_simulator(sim_cfg)
+    ratios = _ratios(args.outliers)
+    # Stream (seed, k) per ratio: the same pairs for every solver and every run.
+    groups = {f"{r:g}": _LazyPairs(sim, args.seed + k, args.pairs, r) for k, r in enumerate(ratios)}
+    log.info("%d pairs x %d ratios, %d matches each, seed %d; solvers: %s", args.pairs, len(ratios),
+             sim_cfg.n_matches, args.seed, ", ".join(solvers))
+    with tqdm(total=args.pairs * len(ratios), desc=NAME, unit="pair") as bar:
+        rows = run_benchmark(solvers, groups, progress=bar.update)
+    print(markdown_table(rows))
+    if args.json:
+        print(json.dumps({"seed": args.seed, "pairs": args.pairs, "outliers": ratios,
+                          "n_matches": sim_cfg.n_matches, "mode": sim_cfg.mode, "results": rows}))
+    return 0
+
+
+class _LazyPairs:
+    """Pairs ``sim.pair(seed, i, outlier_ratio=ratio)`` drawn one at a time (memory stays flat)."""
+
+    def __init__(self, sim, seed: int, n: int, ratio: float):
+        self.sim, self.seed, self.n, self.ratio = sim, seed, n, ratio
+
+    def __iter__(self):
+        return (self.sim.pair(self.seed, i, outlier_ratio=self.ratio) for i in range(self.n))

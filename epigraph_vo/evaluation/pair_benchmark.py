@@ -1,0 +1,150 @@
+"""Two-view pose benchmark: several solvers on the same :class:`PairSample` s, scored by the
+paper's DRE and DTE (degrees) and the pose AUC.
+
+A failed estimate (``PoseEstimate.ok`` False) scores as an error of 180 degrees in the medians and
+as a miss in the success rate and the AUC, so a solver cannot look better by giving up.
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+
+from epigraph_vo.data.pairs import PairSample
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.evaluation.metrics import dre_deg, dte_deg, pose_auc
+
+SUCCESS_DEG = 5.0  # a pair is solved when max(DRE, DTE) is below this
+AUC_THRESHOLDS_DEG = (5, 10, 20)
+FAILED_DEG = 180.0  # the error of a failed estimate
+CLASSICAL = ("ransac", "magsac")  # OpenCV RANSAC and USAC_MAGSAC (MAGSAC++), the baselines
+
+log = logging.getLogger(__name__)
+
+
+class BenchmarkError(EpigraphError):
+    """A solver selection that names no registered solver or shipped model."""
+
+
+def network_models() -> list[str]:
+    """``ARCHITECTURE/HEAD`` names of the shipped network weights (empty where none or no torch)."""
+    try:
+        from epigraph_vo.network.solver import available_models
+    except ModuleNotFoundError as exc:
+        log.warning("network models unavailable (%s)", exc)
+        return []
+    return available_models()
+
+
+def select_solvers(cfg, models: str = "all") -> dict[str, object]:
+    """Solvers by name from the registry: ``"all"`` (the classical ones, then every shipped
+    network model and head) or a comma-separated list of ``ransac``, ``magsac``, ``MODEL/HEAD``.
+
+    cfg: the :class:`epigraph_vo.config.Config` whose solver and graph settings they use.
+    """
+    names = [*CLASSICAL, *network_models()] if models == "all" else [
+        m.strip() for m in models.split(",") if m.strip()]
+    if not names:
+        raise BenchmarkError(f"--models: no solver named in '{models}'")
+    from epigraph_vo.solvers import make_solver
+    out = {}
+    for name in names:
+        if name in CLASSICAL:
+            out[name] = make_solver(cfg, name)
+        else:  # a network model: ARCHITECTURE/HEAD or a checkpoint path
+            solver_cfg = dataclasses.replace(cfg.solver, method="network", model=name)
+            out[name] = make_solver(dataclasses.replace(cfg, solver=solver_cfg))
+    return out
+
+
+@dataclass
+class PairErrors:
+    """Per pair: rotation error ``dre [M]`` and translation-direction error ``dte [M]`` (degrees,
+    NaN where the solver failed) and solve time ``ms [M]`` (milliseconds, wall clock)."""
+
+    dre: np.ndarray
+    dte: np.ndarray
+    ms: np.ndarray
+
+    @property
+    def pose_error(self) -> np.ndarray:
+        """``[M]`` ``max(DRE, DTE)`` in degrees, NaN where failed."""
+        return np.maximum(self.dre, self.dte)
+
+
+def solve_timed(solver, sample: PairSample):
+    """``(PoseEstimate, milliseconds)`` of one ``solver.solve`` on the sample's matches."""
+    start = time.perf_counter()
+    est = solver.solve(sample.matches, sample.K0, sample.K1)
+    return est, 1000.0 * (time.perf_counter() - start)
+
+
+def pose_errors(sample: PairSample, est) -> tuple[float, float]:
+    """``(DRE, DTE)`` in degrees of a ``PoseEstimate`` against the sample's truth (NaN if failed)."""
+    if not est.ok or not np.all(np.isfinite(est.R)) or not np.all(np.isfinite(est.t)):
+        return float("nan"), float("nan")
+    return float(dre_deg(sample.R, est.R)), float(dte_deg(sample.t, est.t))
+
+
+def summarize(errors: PairErrors) -> dict:
+    """The table's figures: medians (degrees), success rate and AUCs (fractions), ms per pair."""
+    fill = lambda a: np.where(np.isnan(a), FAILED_DEG, a)  # noqa: E731
+    aucs = pose_auc(errors.pose_error, AUC_THRESHOLDS_DEG)
+    out = {
+        "pairs": int(len(errors.ms)),
+        "median_dre_deg": float(np.median(fill(errors.dre))) if len(errors.ms) else float("nan"),
+        "median_dte_deg": float(np.median(fill(errors.dte))) if len(errors.ms) else float("nan"),
+        "median_max_deg": (float(np.median(fill(errors.pose_error))) if len(errors.ms)
+                           else float("nan")),
+        "success_rate": float(np.mean(fill(errors.pose_error) < SUCCESS_DEG)) if len(errors.ms)
+        else 0.0,
+        "failures": int(np.isnan(errors.pose_error).sum()),
+        "ms_per_pair": float(np.mean(errors.ms)) if len(errors.ms) else float("nan"),
+    }
+    out.update({f"auc{t}": a for t, a in zip(AUC_THRESHOLDS_DEG, aucs)})
+    return out
+
+
+def run_benchmark(solvers: Mapping[str, object], groups: Mapping[str, Iterable[PairSample]],
+                  progress: Callable[[int], None] | None = None) -> list[dict]:
+    """Every solver on every pair of every group (e.g. one group per outlier ratio).
+
+    Returns one row per (group, solver): ``{"group": ..., "method": ..., **summarize(...)}``.
+    ``progress(1)`` is called after each pair (all solvers done on it).
+    """
+    rows = []
+    for group, samples in groups.items():
+        acc = {name: ([], [], []) for name in solvers}
+        for sample in samples:
+            for name, solver in solvers.items():
+                est, ms = solve_timed(solver, sample)
+                dre, dte = pose_errors(sample, est)
+                for lst, v in zip(acc[name], (dre, dte, ms)):
+                    lst.append(v)
+            if progress:
+                progress(1)
+        for name, (dre, dte, ms) in acc.items():
+            errs = PairErrors(np.array(dre, float), np.array(dte, float), np.array(ms, float))
+            rows.append({"group": group, "method": name, **summarize(errs)})
+    return rows
+
+
+def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
+    """Rows of :func:`run_benchmark` as a markdown table (degrees, percent, milliseconds)."""
+    head = (f"| {group_label} | method | median DRE (deg) | median DTE (deg) | success (%) | "
+            "AUC@5 | AUC@10 | AUC@20 | ms/pair | failed |")
+    lines = [head, "|" + "---|" * 10]
+    for r in rows:
+        lines.append(
+            f"| {r['group']} | {r['method']} | {r['median_dre_deg']:.2f} | "
+            f"{r['median_dte_deg']:.2f} | {100 * r['success_rate']:.1f} | {r['auc5']:.3f} | "
+            f"{r['auc10']:.3f} | {r['auc20']:.3f} | {r['ms_per_pair']:.1f} | {r['failures']} |")
+    return "\n".join(lines)
+
+
+__all__ = ["BenchmarkError", "network_models", "select_solvers", "PairErrors", "solve_timed", "pose_errors", "summarize", "run_benchmark",
+           "markdown_table", "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]

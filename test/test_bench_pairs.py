@@ -1,0 +1,62 @@
+"""`epigraph-vo bench-pairs` on a tiny run, and the benchmark's scoring of failures."""
+import json
+
+import numpy as np
+import pytest
+
+from epigraph_vo.cli import main
+from epigraph_vo.config import Config
+from epigraph_vo.evaluation.pair_benchmark import (BenchmarkError, PairErrors, select_solvers,
+                                                   summarize)
+
+KEYS = {"group", "method", "pairs", "median_dre_deg", "median_dte_deg", "median_max_deg",
+        "success_rate", "failures", "ms_per_pair", "auc5", "auc10", "auc20"}
+
+
+def test_tiny_run_prints_a_table_and_json(capsys):
+    assert main(["bench-pairs", "--pairs", "3", "--outliers", "0,0.3", "--models", "ransac,magsac",
+                 "--json"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0].startswith("| outliers | method | median DRE (deg) | median DTE (deg) |")
+    assert len([line for line in out if line.startswith("| 0")]) == 4  # 2 ratios x 2 solvers
+    result = json.loads(out[-1])
+    assert result["seed"] >= 1000 and result["pairs"] == 3 and result["outliers"] == [0.0, 0.3]
+    rows = {(r["group"], r["method"]): r for r in result["results"]}
+    assert set(rows) == {(g, m) for g in ("0", "0.3") for m in ("ransac", "magsac")}
+    for r in rows.values():
+        assert set(r) == KEYS and r["pairs"] == 3 and r["ms_per_pair"] > 0
+        assert 0.0 <= r["auc5"] <= r["auc10"] <= r["auc20"] <= 1.0
+    for method in ("ransac", "magsac"):  # clean matches: the classical solvers get it right
+        assert rows[("0", method)]["median_max_deg"] < 5.0
+        assert rows[("0", method)]["failures"] == 0
+    assert rows[("0", "magsac")]["success_rate"] == 1.0
+
+
+def test_same_seed_same_pairs_for_every_solver_and_run(capsys):
+    args = ["bench-pairs", "--pairs", "2", "--outliers", "0.2", "--models", "magsac", "--json"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["results"][0]
+    assert main(args) == 0
+    second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["results"][0]
+    # MAGSAC++ is randomized, but on the same matches its answer varies far below a degree
+    assert abs(first["median_dre_deg"] - second["median_dre_deg"]) < 0.5
+
+
+def test_failures_score_as_misses():
+    errors = PairErrors(dre=np.array([1.0, 2.0, np.nan]), dte=np.array([3.0, 10.0, np.nan]),
+                        ms=np.array([1.0, 2.0, 3.0]))
+    s = summarize(errors)
+    assert s["failures"] == 1 and s["pairs"] == 3
+    assert s["median_max_deg"] == 10.0 and s["median_dre_deg"] == 2.0
+    assert s["success_rate"] == pytest.approx(1 / 3)
+    assert s["ms_per_pair"] == pytest.approx(2.0)
+    # one pair at 3 deg among three, SuperGlue's trapezoid: recall rises linearly to 1/3 at 3 deg,
+    # then stays: AUC@5 = (3 / 2 + 2) (1/3) / 5
+    assert s["auc5"] == pytest.approx(7 / 30)
+
+
+def test_bad_selections_are_one_line_errors(capsys):
+    assert main(["bench-pairs", "--outliers", "0.5,1.2"]) == 2
+    assert "--outliers" in capsys.readouterr().err
+    with pytest.raises(BenchmarkError):
+        select_solvers(Config(), " , ")
