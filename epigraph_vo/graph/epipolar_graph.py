@@ -1,0 +1,97 @@
+"""The epipolar graph G2 of the paper: matches consistent with an initial ``E0``, linked by k-NN.
+
+Steps: (1) normalize pixels with ``K^-1``; (2) ``E0`` from a minimal subset; (3) keep the nodes
+with Sampson distance ``d_i < tau``; (4) k-NN edges among the kept nodes on ``x1_hat``.
+
+Fallback: when fewer than ``min_nodes`` matches pass ``tau`` (a poor ``E0`` or a hard pair), the
+``min_nodes`` matches of lowest Sampson distance are kept instead (all, if there are fewer) and
+``fallback`` says ``"lowest_sampson"``; a graph is never empty.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from epigraph_vo.config import GraphConfig
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.geometry.camera import normalize_points
+from epigraph_vo.graph.initial import initial_essential
+from epigraph_vo.graph.knn import knn_edges
+from epigraph_vo.graph.nodes import node_features
+
+FALLBACK_LOWEST_SAMPSON = "lowest_sampson"
+
+
+class EpipolarGraphError(EpigraphError):
+    """Matches or intrinsics that cannot form an epipolar graph."""
+
+
+@dataclass
+class EpipolarGraph:
+    """data: ``torch_geometric.data.Data`` with ``x [M, 6]`` float32 (``[:, :3]`` x1_hat,
+    ``[:, 3:6]`` x2_hat, homogeneous; ``[M, 9]`` with extra features), ``edge_index [2, E]`` long
+    (neighbour -> centre), ``edge_weight [E]`` float32 and ``kept [M]`` long indices into the
+    input matches. E0: ``[3, 3]`` with ``x2^T E0 x1 = 0``. sampson: ``[N]`` distance of every
+    input match to E0 (squared normalized units). fallback: ``""`` or the fallback taken."""
+
+    data: "torch_geometric.data.Data"  # noqa: F821 (imported lazily)
+    E0: np.ndarray
+    sampson: np.ndarray
+    fallback: str = ""
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.data.num_nodes)
+
+
+def _check(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray, conf):
+    for name, a in (("kpts0", kpts0), ("kpts1", kpts1)):
+        if a.ndim != 2 or a.shape[1] != 2:
+            raise EpipolarGraphError(f"{name} must be [N, 2] pixels, got {a.shape}")
+    if len(kpts0) != len(kpts1) or (conf is not None and len(conf) != len(kpts0)):
+        raise EpipolarGraphError(f"kpts0, kpts1, conf lengths differ: {len(kpts0)}, {len(kpts1)}, "
+                                 f"{'-' if conf is None else len(conf)}")
+    if not (np.isfinite(kpts0).all() and np.isfinite(kpts1).all()):
+        raise EpipolarGraphError("matches contain NaN or infinite pixels")
+    for name, K in (("K0", K0), ("K1", K1)):
+        if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
+            raise EpipolarGraphError(f"{name} must be a 3x3 intrinsic matrix with fx, fy > 0")
+
+
+def select_nodes(sampson: np.ndarray, tau: float, min_nodes: int) -> tuple[np.ndarray, str]:
+    """Indices of the kept matches (ascending) and the fallback taken (``""`` for none)."""
+    kept = np.flatnonzero(sampson < tau)
+    if len(kept) >= min(min_nodes, len(sampson)):
+        return kept, ""
+    lowest = np.argsort(sampson, kind="stable")[:min_nodes]
+    return np.sort(lowest), FALLBACK_LOWEST_SAMPSON
+
+
+def build_epipolar_graph(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray,
+                         cfg: GraphConfig, conf: np.ndarray | None = None,
+                         device: str | torch.device = "cpu") -> EpipolarGraph:
+    """The epipolar graph of matches ``kpts0``, ``kpts1`` ``[N, 2]`` (pixels) of cameras ``K0``, ``K1``.
+
+    ``conf [N]`` ranks matches for the eight-point ``E0`` and is an extra feature. Raises
+    :class:`EpipolarGraphError` for bad shapes, non-finite values or fewer than 8 matches.
+    """
+    from torch_geometric.data import Data
+    kpts0, kpts1 = np.asarray(kpts0, dtype=float), np.asarray(kpts1, dtype=float)
+    K0, K1 = np.asarray(K0, dtype=float), np.asarray(K1, dtype=float)
+    conf = None if conf is None else np.asarray(conf, dtype=float).reshape(-1)
+    _check(kpts0, kpts1, K0, K1, conf)
+    if len(kpts0) < 8:
+        raise EpipolarGraphError(f"an epipolar graph needs at least 8 matches, got {len(kpts0)}")
+    x1, x2 = normalize_points(kpts0, K0), normalize_points(kpts1, K1)
+    E0, sampson = initial_essential(x1, x2, conf, cfg.e0_method, cfg.e0_top, cfg.e0_iterations,
+                                    cfg.tau, cfg.e0_seed)
+    kept, fallback = select_nodes(sampson, cfg.tau, cfg.min_nodes)
+    x = node_features(x1[kept], x2[kept], None if conf is None else conf[kept],
+                      cfg.extra_features, device)
+    edge_index, edge_weight = knn_edges(x[:, :2], cfg.k, cfg.variant, cfg.radius, cfg.soft_sigma,
+                                        cfg.radius_max_neighbors)
+    data = Data(x=x, edge_index=edge_index, edge_weight=edge_weight,
+                kept=torch.from_numpy(kept).long().to(device))
+    return EpipolarGraph(data=data, E0=E0, sampson=sampson, fallback=fallback)

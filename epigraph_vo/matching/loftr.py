@@ -1,0 +1,132 @@
+"""LoFTR (kornia), the paper's matcher: detector-free, transformer-matched dense features.
+
+Images are resized so that the longer side is at most ``max_side`` and both sides are multiples of
+8 (the coarse stride); matches are mapped back to pixels of the original image. The backbone maps
+of a frame depend on that frame only, so they are the per-frame features that the LRU caches.
+"""
+from __future__ import annotations
+
+import copy
+import logging
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.matching.base import Matcher, Matches
+
+log = logging.getLogger(__name__)
+
+COARSE_STRIDE = 8
+
+
+class LoftrError(EpigraphError):
+    """LoFTR weights that can be neither downloaded nor read from ``matcher.loftr_weights``."""
+
+
+@dataclass
+class LoftrFeatures:
+    """Backbone maps of one resized frame and the scale ``(sx, sy)`` = resized / original size."""
+
+    maps: dict
+    scale: tuple[float, float]
+
+
+def resolve_device(device: str) -> str:
+    """``auto`` -> ``cuda`` where available, else ``cpu``; anything else passes through."""
+    import torch
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return device
+
+
+def resized_shape(height: int, width: int, max_side: int) -> tuple[int, int]:
+    """``(H', W')``: longer side at most ``max_side`` (0 = no limit), both multiples of 8, >= 32."""
+    s = min(1.0, max_side / max(height, width)) if max_side > 0 else 1.0
+    return tuple(max(4 * COARSE_STRIDE, int(round(n * s / COARSE_STRIDE)) * COARSE_STRIDE)
+                 for n in (height, width))
+
+
+def load_loftr(pretrained: str, weights: str, threshold: float):
+    """A ``kornia.feature.LoFTR`` in eval mode: from the checkpoint ``weights`` if given, else
+    kornia's ``pretrained`` download (``outdoor`` | ``indoor``)."""
+    import kornia.feature as KF
+    from kornia.feature.loftr.loftr import default_cfg
+    config = copy.deepcopy(default_cfg)
+    config["match_coarse"]["thr"] = float(threshold)
+    if weights:
+        model = KF.LoFTR(pretrained=None, config=config)
+        try:
+            model.load_state_dict(_read_checkpoint(Path(weights)))
+        except RuntimeError as exc:  # strict load: a checkpoint of another architecture
+            raise LoftrError(f"{weights}: does not fit kornia's LoFTR "
+                             f"({str(exc).splitlines()[0]})") from None
+        return model.eval()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # kornia warns once per retry; one error says it all
+            return KF.LoFTR(pretrained=pretrained, config=config).eval()
+    except (RuntimeError, OSError, ValueError) as exc:
+        raise LoftrError(
+            f"cannot get LoFTR '{pretrained}' weights from kornia's download ({type(exc).__name__}); "
+            f"when offline, set matcher.loftr_weights: PATH to a LoFTR checkpoint (.ckpt)") from None
+
+
+def _read_checkpoint(path: Path) -> dict:
+    """The state dict of a LoFTR checkpoint: ``{"state_dict": ...}`` (kornia's files) or bare."""
+    import torch
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except (OSError, RuntimeError, EOFError) as exc:
+        raise LoftrError(f"{path}: cannot read LoFTR checkpoint ({exc})".splitlines()[0]) from None
+    state = ckpt.get("state_dict", ckpt) if isinstance(ckpt, dict) else None
+    if not isinstance(state, dict):
+        raise LoftrError(f"{path}: not a LoFTR checkpoint (no state dict)")
+    return dict(state)
+
+
+class LoftrMatcher(Matcher):
+    """kornia LoFTR; conf is its coarse dual-softmax score; fp16 autocast on CUDA."""
+
+    name = "loftr"
+
+    def __init__(self, pretrained: str = "outdoor", weights: str = "", device: str = "auto",
+                 fp16: bool = True, max_side: int = 1024, threshold: float = 0.2,
+                 max_matches: int = 6000, cache_frames: int = 2):
+        super().__init__(max_matches=max_matches, cache_frames=cache_frames)
+        self.device = resolve_device(device)
+        self.fp16 = bool(fp16) and self.device.startswith("cuda")
+        self.max_side = int(max_side)
+        self.model = load_loftr(pretrained, weights, threshold).to(self.device)
+
+    def _autocast(self):
+        import torch
+        return torch.autocast(device_type="cuda", dtype=torch.float16, enabled=self.fp16)
+
+    def _extract(self, gray: np.ndarray) -> LoftrFeatures:
+        import cv2
+        import torch
+        h, w = gray.shape
+        h2, w2 = resized_shape(h, w, self.max_side)
+        small = cv2.resize(gray, (w2, h2), interpolation=cv2.INTER_AREA if h2 < h else cv2.INTER_LINEAR)
+        img = torch.from_numpy(small).to(self.device, torch.float32)[None, None] / 255.0
+        with torch.inference_mode(), self._autocast():
+            maps = self.model.extract_features(img)
+        return LoftrFeatures(maps, (w2 / w, h2 / h))
+
+    def _match_features(self, f0: LoftrFeatures, f1: LoftrFeatures) -> Matches:
+        import torch
+        with torch.inference_mode(), self._autocast():
+            out = self.model({"features0": f0.maps, "features1": f1.maps})
+        conf = out["confidence"].float().cpu().numpy()
+        return Matches(self._to_original(out["keypoints0"], f0.scale),
+                       self._to_original(out["keypoints1"], f1.scale), np.clip(conf, 0.0, 1.0))
+
+    @staticmethod
+    def _to_original(kpts, scale: tuple[float, float]) -> np.ndarray:
+        """LoFTR's frame puts pixel centres at ``i + 0.5``; that frame scales with the image, and
+        subtracting 0.5 afterwards gives OpenCV pixels (centre of the top-left pixel at 0)."""
+        k = kpts.float().cpu().numpy().reshape(-1, 2)
+        return k / np.array(scale, dtype=np.float32) - 0.5

@@ -1,0 +1,68 @@
+"""SIFT keypoints (OpenCV) matched by Lowe's ratio test, optionally mutual: the offline default."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from epigraph_vo.matching.base import Matcher, Matches
+
+
+@dataclass
+class SiftFeatures:
+    """kpts: ``[N, 2]`` float32 pixels ``(u, v)``; desc: ``[N, 128]`` float32 (or None when N = 0)."""
+
+    kpts: np.ndarray
+    desc: np.ndarray | None
+
+
+class SiftMatcher(Matcher):
+    """``cv2.SIFT`` detected once per frame, brute-force L2 matching with the ratio test.
+
+    conf = ``1 - d1 / d2`` (best over second-best descriptor distance), in ``[0, 1]``.
+    """
+
+    name = "sift"
+
+    def __init__(self, n_features: int = 4000, ratio: float = 0.8, mutual: bool = False,
+                 max_matches: int = 6000, cache_frames: int = 4):
+        super().__init__(max_matches=max_matches, cache_frames=cache_frames)
+        import cv2
+        self.ratio = float(ratio)
+        self.mutual = bool(mutual)
+        self._sift = cv2.SIFT_create(nfeatures=int(n_features))
+        self._bf = cv2.BFMatcher(cv2.NORM_L2)
+
+    def _extract(self, gray: np.ndarray) -> SiftFeatures:
+        keypoints, desc = self._sift.detectAndCompute(gray, None)
+        kpts = np.array([k.pt for k in keypoints], dtype=np.float32).reshape(-1, 2)
+        return SiftFeatures(kpts, desc)
+
+    def _match_features(self, f0: SiftFeatures, f1: SiftFeatures) -> Matches:
+        if f0.desc is None or f1.desc is None or len(f0.kpts) < 2 or len(f1.kpts) < 2:
+            return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+        i0, i1, conf = self._ratio_matches(f0.desc, f1.desc)
+        if self.mutual:
+            back = self._nearest(f1.desc, f0.desc)
+            keep = back[i1] == i0
+            i0, i1, conf = i0[keep], i1[keep], conf[keep]
+        return Matches(f0.kpts[i0], f1.kpts[i1], conf)
+
+    def _ratio_matches(self, d0: np.ndarray, d1: np.ndarray):
+        """Indices ``[M]``, ``[M]`` and conf ``[M]`` of the matches that pass the ratio test."""
+        pairs = [p for p in self._bf.knnMatch(d0, d1, k=2) if len(p) == 2]
+        if not pairs:
+            return np.zeros(0, int), np.zeros(0, int), np.zeros(0, np.float32)
+        i0 = np.array([p[0].queryIdx for p in pairs])
+        i1 = np.array([p[0].trainIdx for p in pairs])
+        dist = np.array([[p[0].distance, p[1].distance] for p in pairs], dtype=np.float32)
+        ratio = dist[:, 0] / np.maximum(dist[:, 1], 1e-12)
+        keep = ratio < self.ratio
+        return i0[keep], i1[keep], (1.0 - ratio[keep]).astype(np.float32)
+
+    def _nearest(self, d_from: np.ndarray, d_to: np.ndarray) -> np.ndarray:
+        """For each descriptor of ``d_from``, the index of its nearest neighbour in ``d_to``."""
+        out = np.full(len(d_from), -1)
+        for m in self._bf.match(d_from, d_to):
+            out[m.queryIdx] = m.trainIdx
+        return out

@@ -1,0 +1,99 @@
+"""The classical baselines: OpenCV's five-point RANSAC and MAGSAC++ (``USAC_MAGSAC``), each
+followed by ``recoverPose``'s cheirality check.
+
+With one camera the solvers run on pixels with ``K``, so the threshold is in pixels as OpenCV
+means it. With two different cameras the points are normalized by their own ``K^-1`` first and
+solved with an identity ``K``, the threshold divided by the mean focal length.
+"""
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from epigraph_vo.geometry.camera import normalize_points
+from epigraph_vo.matching.base import Matches
+from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
+
+log = logging.getLogger(__name__)
+
+MIN_MATCHES = 5  # the five-point minimal problem
+
+
+def _mean_focal(K0: np.ndarray, K1: np.ndarray) -> float:
+    return float(K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1]) / 4.0
+
+
+class OpenCVEssentialSolver(RelativePoseSolver):
+    """``cv2.findEssentialMat(method)`` then ``cv2.recoverPose``; inliers pass both."""
+
+    name = "opencv"
+    method_flag = "RANSAC"
+
+    def __init__(self, threshold_px: float = 1.0, confidence: float = 0.999, max_iters: int = 1000):
+        self.threshold_px = float(threshold_px)
+        self.confidence = float(confidence)
+        self.max_iters = int(max_iters)
+
+    def solve(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
+        tic = time.perf_counter()
+        n = len(matches)
+        try:
+            est = self._solve(matches, np.asarray(K0, dtype=float), np.asarray(K1, dtype=float))
+        except Exception as exc:  # cv2.error on degenerate input: the odometry loop goes on
+            log.debug("%s failed", self.name, exc_info=True)
+            est = PoseEstimate.failure(n, f"{self.name}: {str(exc).strip().splitlines()[-1]}")
+        est.timing_ms["solver"] = (time.perf_counter() - tic) * 1e3
+        return est
+
+    def _points(self, matches: Matches, K0: np.ndarray, K1: np.ndarray):
+        """``(pts0, pts1, K, threshold)`` in OpenCV's terms (pixels, or normalized with K = I)."""
+        p0, p1 = matches.kpts0.astype(np.float64), matches.kpts1.astype(np.float64)
+        if np.allclose(K0, K1):
+            return p0, p1, K0, self.threshold_px
+        x0, x1 = normalize_points(p0, K0)[:, :2], normalize_points(p1, K1)[:, :2]
+        return x0, x1, np.eye(3), self.threshold_px / _mean_focal(K0, K1)
+
+    def _solve(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
+        import cv2
+        n = len(matches)
+        if n < MIN_MATCHES:
+            return PoseEstimate.failure(n, f"{self.name}: {n} matches, need {MIN_MATCHES}")
+        if not (np.isfinite(matches.kpts0).all() and np.isfinite(matches.kpts1).all()):
+            return PoseEstimate.failure(n, f"{self.name}: non-finite keypoints")
+        p0, p1, K, thr = self._points(matches, K0, K1)
+        E, mask = cv2.findEssentialMat(p0, p1, K, method=getattr(cv2, self.method_flag),
+                                       prob=self.confidence, threshold=thr, maxIters=self.max_iters)
+        if E is None or E.shape[0] < 3 or mask is None:
+            return PoseEstimate.failure(n, f"{self.name}: no essential matrix")
+        E = E[:3]  # several stacked solutions are possible; the first is the best scored
+        n_good, R, t, pose_mask = cv2.recoverPose(E, p0, p1, K, mask=mask.copy())
+        inliers = pose_mask.reshape(-1) > 0
+        if n_good < MIN_MATCHES or not (np.isfinite(R).all() and np.isfinite(t).all()):
+            return PoseEstimate.failure(n, f"{self.name}: {n_good} matches pass cheirality")
+        return PoseEstimate(R=R, t=t.reshape(3) / np.linalg.norm(t), inliers=inliers)
+
+
+class RansacSolver(OpenCVEssentialSolver):
+    """OpenCV's five-point RANSAC (``cv2.RANSAC``)."""
+
+    name = "ransac"
+    method_flag = "RANSAC"
+
+
+class MagsacSolver(OpenCVEssentialSolver):
+    """OpenCV's MAGSAC++ (``cv2.USAC_MAGSAC``)."""
+
+    name = "magsac"
+    method_flag = "USAC_MAGSAC"
+
+
+def make_ransac(cfg) -> RansacSolver:
+    """``solver.ransac_threshold_px`` and ``solver.ransac_confidence`` of a Config."""
+    return RansacSolver(cfg.solver.ransac_threshold_px, cfg.solver.ransac_confidence)
+
+
+def make_magsac(cfg) -> MagsacSolver:
+    """``solver.ransac_threshold_px`` and ``solver.ransac_confidence`` of a Config."""
+    return MagsacSolver(cfg.solver.ransac_threshold_px, cfg.solver.ransac_confidence)
