@@ -22,6 +22,25 @@ from epigraph_vo.odometry.estimate import OdometryEstimate
 
 log = logging.getLogger(__name__)
 
+STAMP_TOLERANCE_S = 1e-3  # ground truth is matched to the images by stamp within this
+
+
+def associate(gt_stamps: np.ndarray, stamps: np.ndarray, tolerance: float = STAMP_TOLERANCE_S):
+    """Index of the ground-truth stamp nearest to each of ``stamps``, or None if any is farther
+    than ``tolerance`` seconds."""
+    gt_stamps = np.asarray(gt_stamps, dtype=float)
+    stamps = np.asarray(stamps, dtype=float)
+    if gt_stamps.size == 0 or stamps.size == 0:
+        return None
+    order = np.argsort(gt_stamps)
+    sorted_gt = gt_stamps[order]
+    hi = np.clip(np.searchsorted(sorted_gt, stamps), 0, len(sorted_gt) - 1)
+    lo = np.clip(hi - 1, 0, len(sorted_gt) - 1)
+    best = np.where(np.abs(sorted_gt[lo] - stamps) < np.abs(sorted_gt[hi] - stamps), lo, hi)
+    if np.max(np.abs(sorted_gt[best] - stamps)) > tolerance:
+        return None
+    return order[best]
+
 
 @dataclass
 class PipelineResult:
@@ -49,10 +68,11 @@ class OdometryPipeline:
     """Run :class:`~epigraph_vo.odometry.VisualOdometry` over ``frames`` and write ``out_dir``.
 
     frames: an iterable of ``Frame`` (with ``len`` for the progress bar where it has one).
-    gt: optional ``[N, 4, 4]`` ground-truth ``T_w_c`` at the same images, in order.
+    gt: optional ``(stamps [M], T_w_c [M, 4, 4])`` ground truth; it is matched to the images by
+    stamp, so it may hold more poses than there are frames.
     """
 
-    def __init__(self, frames: Iterable, cfg, out_dir: str | Path, gt: np.ndarray | None = None,
+    def __init__(self, frames: Iterable, cfg, out_dir: str | Path, gt: tuple | None = None,
                  vo=None, progress: bool = True, bag_storage: str = "mcap"):
         self.frames = frames
         self.cfg = cfg
@@ -127,11 +147,12 @@ class OdometryPipeline:
         from epigraph_vo.evaluation import evaluate
         from epigraph_vo.evaluation.plot import plot_evaluation
 
-        est = self._poses()
-        if len(self.gt) != len(est):
-            log.warning("ground truth has %d poses for %d images: not evaluated", len(self.gt), len(est))
+        gt_stamps, gt_poses = self.gt
+        idx = associate(gt_stamps, self._stamps())
+        if idx is None:
+            log.warning("ground truth does not cover every image stamp: not evaluated")
             return None, ""
-        result = evaluate(self.gt, est, "sim3")
+        result = evaluate(np.asarray(gt_poses)[idx], self._poses(), "sim3")
         metrics = result.to_dict()
         (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
         table = result.format_table()

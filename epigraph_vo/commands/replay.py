@@ -1,0 +1,94 @@
+"""`epigraph-vo replay BAG --config FILE --out DIR`: the odometry core over a bag, offline.
+
+Deterministic and without DDS: frames are read from the bag in order and every one is processed.
+DIR receives trajectory.kitti and trajectory.tum (one pose per image, in order), an odometry bag,
+config_used.yaml and timing.json, and, when the bag has ``ground_truth``, the output of
+``evaluate`` (metrics.json, metrics.txt, trajectory.png; Sim(3) alignment).
+"""
+from __future__ import annotations
+
+import logging
+
+NAME = "replay"
+HELP = "run the odometry core over a bag offline (deterministic, no DDS) and evaluate it"
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("bag", help="rosbag2 camera bag (see kitti2bag), or a KITTI sequence folder")
+    parser.add_argument("--config", help="YAML config or ROS 2 parameter file (default: built-in defaults)")
+    parser.add_argument("--out", required=True, help="result folder (replaced atomically at the end)")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="config overrides, e.g. solver.method=ransac graph.k=8")
+    parser.add_argument("--ba", action="store_true", help="enable local bundle adjustment (ba.enabled)")
+    parser.add_argument("--max-frames", type=int, default=0, help="only the first N frames (0: all)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="odometry bag storage")
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``["a.b=1", "c=x"]`` -> ``{"a.b": 1, "c": "x"}`` with YAML scalars (numbers, booleans)."""
+    import yaml
+
+    from epigraph_vo.config import ConfigError
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"override '{item}' is not KEY=VALUE")
+        out[key] = yaml.safe_load(value) if value else ""
+    return out
+
+
+def load_sequence(path: str, cfg):
+    """Frames and ``(gt_stamps, gt_poses)`` (or None) from a bag or a KITTI sequence folder."""
+    from pathlib import Path
+
+    p = Path(path)
+    if (p / "calib.txt").is_file():
+        from epigraph_vo.data.kitti import KittiSequence
+        seq = KittiSequence(p)
+        return seq, (seq.stamps, seq.poses) if seq.poses is not None else None
+    from epigraph_vo.data.bag import BagError, BagSequence, read_ground_truth
+
+    frames = BagSequence(p, image_topic=cfg.ros.image_topic, camera_info_topic=cfg.ros.camera_info_topic)
+    try:
+        return frames, read_ground_truth(p)
+    except BagError:
+        log.info("%s has no ground truth: the trajectory is not evaluated", p)
+        return frames, None
+
+
+class _FirstFrames:
+    """The first ``n`` frames of a sequence, with a length for the progress bar."""
+
+    def __init__(self, frames, n: int):
+        self.frames, self.n = frames, min(n, len(frames))
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __iter__(self):
+        for i, frame in enumerate(self.frames):
+            if i >= self.n:
+                return
+            yield frame
+
+
+def run(args) -> int:
+    from epigraph_vo import config
+    from epigraph_vo.odometry.pipeline import OdometryPipeline
+
+    overrides = parse_overrides(args.set)
+    if args.ba:
+        overrides["ba.enabled"] = True
+    cfg = config.load(args.config, overrides)
+    frames, gt = load_sequence(args.bag, cfg)
+    if args.max_frames > 0:
+        frames = _FirstFrames(frames, args.max_frames)
+    result = OdometryPipeline(frames, cfg, args.out, gt=gt).run()
+    print(f"{len(result.poses)} poses, {result.n_lost} lost; results in {result.out_dir}")
+    if result.table:
+        print(result.table)
+    return 0

@@ -1,0 +1,121 @@
+"""A real rclpy peer for the node tests: starts `vo_node` in a subprocess on a private DDS domain,
+publishes images and camera info, and records what the node publishes."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def ros_env(domain_id: int) -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def start_node(domain_id: int, log_path: Path, *params: str) -> subprocess.Popen:
+    """`vo_node` as the console script would run it, with `-p name:=value` parameters."""
+    args = [sys.executable, "-m", "epigraph_vo.ros.vo_node", "--ros-args"]
+    for p in params:
+        args += ["-p", p]
+    log = open(log_path, "w")
+    return subprocess.Popen(args, env=ros_env(domain_id), stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+
+
+def stop_node(proc: subprocess.Popen) -> int:
+    if proc.poll() is None:
+        proc.send_signal(2)  # SIGINT: the node's clean shutdown path
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+class Peer:
+    """The test's side of the middleware (call inside a process where rclpy is initialized)."""
+
+    def __init__(self):
+        import rclpy
+        from nav_msgs.msg import Odometry, Path as PathMsg
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import CameraInfo, Image
+
+        self.rclpy = rclpy
+        self.node = rclpy.create_node("epigraph_vo_test_peer")
+        self.image_pub = self.node.create_publisher(Image, "camera/image_raw", qos_profile_sensor_data)
+        self.info_pub = self.node.create_publisher(CameraInfo, "camera/camera_info", 10)
+        self.odom: list = []
+        self.paths: list = []
+        self.node.create_subscription(Odometry, "odom", self.odom.append, 100)
+        self.node.create_subscription(PathMsg, "path", self.paths.append, 10)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+
+    def wait_for(self, predicate, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+        return predicate()
+
+    def wait_for_node(self, timeout: float = 30.0) -> bool:
+        return self.wait_for(lambda: self.image_pub.get_subscription_count() > 0
+                             and self.node.count_publishers("odom") > 0, timeout)
+
+    def camera_info(self, K: np.ndarray, width: int, height: int, stamp):
+        from sensor_msgs.msg import CameraInfo
+        msg = CameraInfo()
+        msg.header.stamp = stamp
+        msg.header.frame_id = "camera_optical"
+        msg.width, msg.height = width, height
+        msg.k = [float(v) for v in np.asarray(K).reshape(-1)]
+        return msg
+
+    @staticmethod
+    def image(gray: np.ndarray, stamp, encoding: str = "mono8"):
+        from sensor_msgs.msg import Image
+        msg = Image()
+        msg.header.stamp = stamp
+        msg.header.frame_id = "camera_optical"
+        msg.height, msg.width = gray.shape[:2]
+        if encoding in ("bgr8", "rgb8"):
+            data = np.repeat(gray[:, :, None], 3, axis=2)
+            msg.step = msg.width * 3
+        elif encoding == "mono16":
+            data = gray.astype(np.uint16) * 256
+            msg.step = msg.width * 2
+        else:
+            data = gray
+            msg.step = msg.width
+        msg.encoding = encoding
+        msg.data = np.ascontiguousarray(data).tobytes()
+        return msg
+
+    @staticmethod
+    def stamp(seconds: float):
+        from builtin_interfaces.msg import Time
+        sec = int(np.floor(seconds))
+        return Time(sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
+
+    def publish_frame(self, gray, K, seconds, encoding="mono8", with_info=True) -> None:
+        stamp = self.stamp(seconds)
+        if with_info:
+            self.info_pub.publish(self.camera_info(K, gray.shape[1], gray.shape[0], stamp))
+        self.image_pub.publish(self.image(gray, stamp, encoding))
+
+    def destroy(self) -> None:
+        self.node.destroy_node()

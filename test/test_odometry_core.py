@@ -1,0 +1,87 @@
+"""The odometry core on a rendered street sequence: accuracy, keyframes, and tracking loss."""
+import numpy as np
+import pytest
+
+from epigraph_vo import config
+from epigraph_vo.data.frame import Frame
+from epigraph_vo.evaluation import evaluate
+from epigraph_vo.odometry import VisualOdometry
+from epigraph_vo.odometry.scale import ScaleError, ScalePolicy
+
+
+@pytest.fixture(scope="module")
+def street(tmp_path_factory):
+    from epigraph_vo import cli
+    from epigraph_vo.data.kitti import KittiSequence
+
+    root = tmp_path_factory.mktemp("street")
+    assert cli.main(["render", "--out", str(root / "kitti"), "--frames", "24", "--seed", "5"]) == 0
+    return KittiSequence(root / "kitti" / "sequences" / "00")
+
+
+def classical(**odometry):
+    return config.from_dict({"solver": {"method": "magsac"}, "odometry": odometry})
+
+
+def test_tracks_a_rendered_street_with_low_drift(street):
+    vo = VisualOdometry(classical())
+    estimates = [vo.process(street[i]) for i in range(len(street))]
+    assert not any(e.lost for e in estimates)
+    assert estimates[0].is_keyframe and sum(e.is_keyframe for e in estimates) >= 4
+    poses = np.stack([e.T_odom_cam for e in estimates])
+    np.testing.assert_allclose(poses[0], np.eye(4))
+    result = evaluate(street.poses, poses, "sim3")
+    assert result.to_dict()["dre_mean"] < 0.5  # degrees per frame
+    assert result.to_dict()["ate_rmse"] < 0.05 * result.to_dict()["length_m"]
+    assert all(np.all(np.linalg.eigvalsh(e.covariance) >= 0) for e in estimates)
+    assert {"matching", "total"} <= set(estimates[5].timing_ms)
+
+
+def test_tracking_loss_predicts_flags_and_recovers(street):
+    vo = VisualOdometry(classical())
+    good = [vo.process(street[i]) for i in range(6)]
+    black = Frame(street[6].stamp, np.zeros_like(street[6].image), street.K)
+    lost = vo.process(black)
+    assert lost.lost and "contrast" in lost.message
+    assert lost.covariance[0, 0] >= 1e5
+    # constant velocity: the predicted step repeats the last good one
+    last_step = np.linalg.inv(good[-2].T_odom_cam) @ good[-1].T_odom_cam
+    np.testing.assert_allclose(lost.T_delta[:3, 3], last_step[:3, 3], atol=1e-6)
+    for bad in (Frame(float("nan"), street[7].image, street.K),
+                Frame(street[7].stamp, street[7].image, np.full((3, 3), np.nan)),
+                Frame(street[7].stamp, np.zeros((3,), np.uint8), street.K),
+                object()):
+        est = vo.process(bad)
+        assert est.lost and np.all(np.isfinite(est.T_odom_cam))
+    reinit = vo.process(street[8])
+    assert reinit.is_keyframe and not reinit.lost
+    after = vo.process(street[9])
+    assert not after.lost and after.n_inliers > 50
+
+
+def test_too_few_matches_is_lost_not_an_exception(street):
+    vo = VisualOdometry(classical(min_matches=100000))
+    vo.process(street[0])
+    est = vo.process(street[1])
+    assert est.lost and "min_matches" in est.message
+
+
+def test_reset_starts_again_at_the_origin(street):
+    vo = VisualOdometry(classical())
+    for i in range(4):
+        vo.process(street[i])
+    vo.reset()
+    first = vo.process(street[10])
+    np.testing.assert_allclose(first.T_odom_cam, np.eye(4))
+
+
+def test_scale_policies():
+    assert ScalePolicy("regressed", 10.0).length(2.5, 0.1) == 2.5
+    assert ScalePolicy("regressed", 10.0).length(None, 0.1) == pytest.approx(1.0)
+    assert ScalePolicy("constant_speed", 8.0).length(2.5, 0.5) == pytest.approx(4.0)
+    ext = ScalePolicy("external", 8.0)
+    assert ext.length(None, 0.5) == pytest.approx(4.0)
+    ext.set_external_speed(-3.0)
+    assert ext.length(None, 0.5) == pytest.approx(1.5)
+    with pytest.raises(ScaleError):
+        ScalePolicy("magic", 1.0)

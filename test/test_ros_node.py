@@ -1,0 +1,114 @@
+"""vo_node over the real middleware (rclpy + Fast DDS): a subprocess node, a test peer.
+
+One node serves the whole module, in the order a robot would meet things: images before any
+CameraInfo, images in an unsupported encoding, the sample bag's images, a burst of black frames,
+and a reset. The node must survive all of it and keep publishing.
+"""
+import os
+import random
+
+import numpy as np
+import pytest
+
+from ros_harness import Peer, start_node, stop_node
+
+N_FRAMES = 40
+
+
+@pytest.fixture(scope="module")
+def sample_frames():
+    from pathlib import Path
+
+    from epigraph_vo.data.bag import BagSequence
+
+    frames = BagSequence(Path(__file__).resolve().parents[1] / "bags" / "sample_street")
+    return [f for _, f in zip(range(N_FRAMES + 10), frames)]
+
+
+@pytest.fixture(scope="module")
+def node_and_peer(tmp_path_factory):
+    import rclpy
+
+    domain = random.randint(1, 100)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    log = tmp_path_factory.mktemp("node") / "vo_node.log"
+    proc = start_node(domain, log, "ros.processing_policy:=every_frame", "solver.method:=magsac")
+    rclpy.init()
+    peer = Peer()
+    try:
+        assert peer.wait_for_node(60.0), f"vo_node did not come up:\n{log.read_text()}"
+        yield proc, peer, log
+    finally:
+        peer.destroy()
+        rclpy.try_shutdown()
+        code = stop_node(proc)
+        assert code == 0, f"vo_node exited with {code}:\n{log.read_text()}"
+
+
+def publish(peer, frames, rate_hz=10.0, **kw):
+    for f in frames:
+        peer.publish_frame(f.image, f.K, f.stamp, **kw)
+        peer.spin_for(1.0 / rate_hz)
+
+
+def test_images_before_camera_info_and_bad_encodings_are_skipped(node_and_peer, sample_frames):
+    proc, peer, log = node_and_peer
+    publish(peer, sample_frames[:3], with_info=False)
+    publish(peer, sample_frames[:3], encoding="mono16")
+    peer.spin_for(1.0)
+    assert proc.poll() is None and peer.odom == []
+    text = log.read_text()
+    assert "waiting for camera/camera_info" in text and "encoding 'mono16'" in text
+
+
+def test_odometry_arrives_for_the_sample_bag(node_and_peer, sample_frames):
+    proc, peer, log = node_and_peer
+    frames = sample_frames[:N_FRAMES]
+    publish(peer, frames)
+    peer.wait_for(lambda: len(peer.odom) >= N_FRAMES, timeout=60.0)
+    assert len(peer.odom) >= 0.9 * N_FRAMES, log.read_text()
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in peer.odom]
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    image_stamps = {round(f.stamp, 6) for f in frames}
+    assert all(round(s, 6) in image_stamps for s in stamps)
+    assert {m.header.frame_id for m in peer.odom} == {"odom"}
+    assert {m.child_frame_id for m in peer.odom} == {"base_link"}
+    last = peer.odom[-1]
+    assert np.hypot(last.pose.pose.position.x, last.pose.pose.position.z) > 1.0  # it moved
+    cov = np.array(last.pose.covariance).reshape(6, 6)
+    assert np.all(np.isfinite(cov)) and np.all(np.diag(cov) > 0)
+    assert peer.paths and peer.paths[-1].header.frame_id == "odom" and len(peer.paths[-1].poses) >= 30
+
+
+def test_a_burst_of_black_frames_is_survived(node_and_peer, sample_frames):
+    proc, peer, log = node_and_peer
+    before = len(peer.odom)
+    t0 = sample_frames[N_FRAMES - 1].stamp
+    black = [f._replace(image=np.zeros_like(f.image), stamp=t0 + 0.1 * (i + 1))
+             for i, f in enumerate(sample_frames[:5])]
+    publish(peer, black)
+    publish(peer, [f._replace(stamp=t0 + 0.6 + 0.1 * i) for i, f in enumerate(sample_frames[N_FRAMES:N_FRAMES + 5])])
+    peer.wait_for(lambda: len(peer.odom) >= before + 10, timeout=30.0)
+    assert proc.poll() is None
+    lost = peer.odom[before:before + 5]
+    assert all(np.array(m.pose.covariance)[0] >= 1e5 for m in lost)
+    assert "tracking lost" in log.read_text()
+    assert len(peer.odom) >= before + 9
+
+
+def test_reset_service_starts_a_new_trajectory(node_and_peer, sample_frames):
+    from std_srvs.srv import Trigger
+
+    proc, peer, log = node_and_peer
+    client = peer.node.create_client(Trigger, "/vo_node/reset")
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(Trigger.Request())
+    peer.wait_for(future.done, timeout=10.0)
+    assert future.result().success
+    before = len(peer.odom)
+    t0 = sample_frames[-1].stamp + 10.0
+    publish(peer, [f._replace(stamp=t0 + 0.1 * i) for i, f in enumerate(sample_frames[:3])])
+    peer.wait_for(lambda: len(peer.odom) >= before + 3, timeout=30.0)
+    first = peer.odom[before].pose.pose.position
+    assert abs(first.x) + abs(first.y) + abs(first.z) < 1e-9
