@@ -140,15 +140,14 @@ class StreetScene:
     def depths(self, rng: np.random.Generator, rays: np.ndarray) -> np.ndarray:
         """``rays [M, 3]`` (``K^-1 [u, v, 1]``, z = 1) -> depths ``[M]`` in metres along z."""
         dmin, dmax = self.depth_m
-        inf = np.full(len(rays), np.inf)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            road = np.where(rays[:, 1] > 0, self.camera_height_m / rays[:, 1], inf)
-            wl, wr = rng.uniform(*self.half_width_m, size=2)
-            facade = np.where(rays[:, 0] > 0, wr / rays[:, 0], wl / -rays[:, 0])
-        far = rng.uniform(0.5 * dmax, dmax, size=len(rays))
-        z = np.minimum(np.minimum(road, np.nan_to_num(facade, nan=np.inf, posinf=np.inf)), far)
+        x, y = rays[:, 0], rays[:, 1]
+        wl, wr = rng.uniform(*self.half_width_m, size=2)
+        with np.errstate(divide="ignore"):  # rays parallel to a plane never reach it: inf
+            road = np.where(y > 0, self.camera_height_m, np.inf) / np.abs(y)
+            facade = np.where(x > 0, wr, wl) / np.abs(x)
+        z = np.minimum(np.minimum(road, facade), rng.uniform(0.5 * dmax, dmax, size=len(rays)))
         clutter = rng.random(len(rays)) < self.clutter_prob
-        z = np.where(clutter, rng.uniform(dmin, np.maximum(z, dmin)), z)
+        z[clutter] = rng.uniform(dmin, np.maximum(z[clutter], dmin))
         return np.clip(z, dmin, dmax)
 
 

@@ -1,0 +1,44 @@
+"""Throughput of the correspondence simulator on one core, per mode and frame spacing.
+
+    .venv/bin/python benchmarks/bench_simulator.py [--pairs 1000] [--matches 2000]
+
+Prints a markdown table of pairs per second (wall clock, after one warm-up pair). numpy's
+elementwise work is single-threaded, so this is one core's rate.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from epigraph_vo.config import SimulatorConfig
+from epigraph_vo.data.simulator import make_simulator
+
+CASES = (("kitti", [1]), ("kitti", [1, 5, 10, 15, 20]), ("general", [1]), ("mixed", [1]))
+
+
+def rate(mode: str, spacings: list[int], pairs: int, matches: int) -> float:
+    """Pairs per second of ``sim.pair(seed, i)`` over ``pairs`` pairs."""
+    cfg = dataclasses.replace(SimulatorConfig(), mode=mode, spacings=spacings, n_matches=matches)
+    sim = make_simulator(cfg)
+    sim.pair(0, 0)
+    start = time.perf_counter()
+    for i in range(pairs):
+        sim.pair(1, i)
+    return pairs / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pairs", type=int, default=1000)
+    parser.add_argument("--matches", type=int, default=2000)
+    args = parser.parse_args()
+    print("| mode | spacings (frames) | matches | pairs/s |")
+    print("|---|---|---|---|")
+    for mode, spacings in CASES:
+        r = rate(mode, spacings, args.pairs, args.matches)
+        print(f"| {mode} | {','.join(map(str, spacings))} | {args.matches} | {r:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
