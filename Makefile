@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q $(PYTEST_ARGS) test
 
 demo: $(STAMP)
-	$(PY) -m epigraph_vo.demo
+	$(PY) -m epigraph_vo.ros.demo
 
 clean:
 	rm -rf $(VENV) build install log out *.egg-info

@@ -1,44 +1,10 @@
-"""A real rclpy peer for the node tests: starts `vo_node` in a subprocess on a private DDS domain,
-publishes images and camera info, and records what the node publishes."""
+"""A real rclpy peer for the node tests: publishes images and camera info to `vo_node` and records
+what it publishes."""
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def ros_env(domain_id: int) -> dict:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
-
-
-def start_node(domain_id: int, log_path: Path, *params: str) -> subprocess.Popen:
-    """`vo_node` as the console script would run it, with `-p name:=value` parameters."""
-    args = [sys.executable, "-m", "epigraph_vo.ros.vo_node", "--ros-args"]
-    for p in params:
-        args += ["-p", p]
-    log = open(log_path, "w")
-    return subprocess.Popen(args, env=ros_env(domain_id), stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
-
-
-def stop_node(proc: subprocess.Popen) -> int:
-    if proc.poll() is None:
-        proc.send_signal(2)  # SIGINT: the node's clean shutdown path
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
 
 
 class Peer:

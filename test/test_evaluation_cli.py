@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from epigraph_vo import cli, demo
+from epigraph_vo import cli
 from epigraph_vo.evaluation import apply_sim3, read_kitti, write_kitti, write_tum
 from epigraph_vo.geometry import make_pose, so3_exp
 
@@ -102,14 +102,18 @@ def test_no_traceback_in_a_real_process(pair, tmp_path):
     assert proc.stderr.strip() == f"epigraph-vo evaluate: error: {bad}:3: 'x' is not a number"
 
 
-def test_demo_evaluates_the_shipped_example(tmp_path, monkeypatch, capsys):
-    monkeypatch.chdir(tmp_path)
-    assert demo.main() == 0
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "trajectory"
+
+
+def test_evaluates_the_shipped_example_trajectory(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main(["evaluate", "--gt", str(EXAMPLE / "gt.kitti"), "--est", str(EXAMPLE / "est.kitti"),
+                     "--json", str(out / "metrics.json"), "--plot", str(out / "trajectory.png")]) == 0
     assert "KITTI t_rel [%]" in capsys.readouterr().out
-    metrics = json.loads(Path("out/demo/metrics.json").read_text())
+    metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["length_m"] > 800 and metrics["kitti_t_rel"] is not None
-    assert metrics["n_poses"] == len(read_kitti(demo.EXAMPLE / "gt.kitti"))
-    assert Path("out/demo/trajectory.png").stat().st_size > 0
+    assert metrics["n_poses"] == len(read_kitti(EXAMPLE / "gt.kitti"))
+    assert (out / "trajectory.png").stat().st_size > 0
 
 
 def test_tum_stamps_that_disagree_are_warned_about(pair, tmp_path, caplog):

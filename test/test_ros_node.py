@@ -10,7 +10,8 @@ import random
 import numpy as np
 import pytest
 
-from ros_harness import Peer, start_node, stop_node
+from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
+from ros_harness import Peer
 
 N_FRAMES = 40
 
@@ -29,11 +30,10 @@ def sample_frames():
 def node_and_peer(tmp_path_factory):
     import rclpy
 
-    domain = random.randint(1, 100)
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = random.randint(1, 200)
+    os.environ.update(ros_env(domain))
     log = tmp_path_factory.mktemp("node") / "vo_node.log"
-    proc = start_node(domain, log, "ros.processing_policy:=every_frame", "solver.method:=magsac")
+    proc = start_vo_node(domain, log, ["ros.processing_policy:=every_frame", "solver.method:=magsac"])
     rclpy.init()
     peer = Peer()
     try:
@@ -42,7 +42,7 @@ def node_and_peer(tmp_path_factory):
     finally:
         peer.destroy()
         rclpy.try_shutdown()
-        code = stop_node(proc)
+        code = stop(proc)
         assert code == 0, f"vo_node exited with {code}:\n{log.read_text()}"
 
 
@@ -52,14 +52,20 @@ def publish(peer, frames, rate_hz=10.0, **kw):
         peer.spin_for(1.0 / rate_hz)
 
 
-def test_images_before_camera_info_and_bad_encodings_are_skipped(node_and_peer, sample_frames):
+def test_images_before_camera_info_wait_and_bad_encodings_are_skipped(node_and_peer, sample_frames):
     proc, peer, log = node_and_peer
-    publish(peer, sample_frames[:3], with_info=False)
-    publish(peer, sample_frames[:3], encoding="mono16")
+    early = [f._replace(stamp=f.stamp - 100.0) for f in sample_frames[:3]]  # before the main run
+    publish(peer, early, with_info=False)
     peer.spin_for(1.0)
     assert proc.poll() is None and peer.odom == []
-    text = log.read_text()
-    assert "waiting for camera/camera_info" in text and "encoding 'mono16'" in text
+    assert "waiting for camera/camera_info" in log.read_text()
+    publish(peer, early, encoding="mono16")  # the first CameraInfo arrives with these
+    peer.wait_for(lambda: len(peer.odom) >= 1, timeout=20.0)
+    assert proc.poll() is None and "encoding 'mono16'" in log.read_text()
+    # only the newest image held back while waiting for K is processed, once K arrives
+    assert len(peer.odom) == 1
+    assert peer.odom[0].header.stamp == Peer.stamp(early[2].stamp)
+    peer.odom.clear()
 
 
 def test_odometry_arrives_for_the_sample_bag(node_and_peer, sample_frames):

@@ -46,6 +46,7 @@ class VoNode(Node):
         ros = self.cfg.ros
         self.T_base_cam = extrinsic_to_T(ros.base_to_camera)
         self._K: np.ndarray | None = None
+        self._waiting_image: Image | None = None  # the newest image received before any K
         depth = 1 if ros.processing_policy == "latest" else EVERY_FRAME_QUEUE
         if ros.processing_policy not in ("latest", "every_frame"):
             raise config_mod.ConfigError(
@@ -109,12 +110,18 @@ class VoNode(Node):
             self.get_logger().warning("camera_info has no valid K; ignored",
                                       throttle_duration_sec=WARN_PERIOD_S)
             return
+        first = self._K is None
         self._K = K
+        if first and self._waiting_image is not None:
+            # drivers publish an image and its CameraInfo with one stamp, in either order
+            self._on_image(self._waiting_image)
+        self._waiting_image = None
 
     def _on_image(self, msg: Image) -> None:
         if self._K is None:
-            self.get_logger().warning(f"waiting for {self.cfg.ros.camera_info_topic}: image skipped",
+            self.get_logger().warning(f"waiting for {self.cfg.ros.camera_info_topic}: image held back",
                                       throttle_duration_sec=WARN_PERIOD_S)
+            self._waiting_image = msg
             return
         try:
             gray = image_to_gray(msg)

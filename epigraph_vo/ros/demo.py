@@ -1,0 +1,127 @@
+"""`make demo`: the main job on the bundled sample bag, over the real middleware.
+
+1. start ``vo_node`` (a subprocess, as ``ros2 run`` would, on a private DDS domain);
+2. play ``bags/sample_street`` into it with the bag player;
+3. record the nav_msgs/Odometry it publishes;
+4. evaluate the recorded trajectory against the bag's ground truth (Sim(3) alignment);
+5. print the metrics table and write ``out/demo/``: metrics.json, metrics.txt, trajectory.png,
+   trajectory.kitti/.tum, and the node's log.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+SAMPLE_BAG = ROOT / "bags" / "sample_street"
+IDLE_TIMEOUT_S = 20.0  # stop waiting once no odometry arrived for this long after playback
+
+
+def record_while_playing(bag: Path, rate: float, n_images: int, topic: str = "odom") -> list:
+    """Play ``bag`` and return the Odometry messages published on ``topic`` meanwhile."""
+    import threading
+
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+
+    from epigraph_vo.ros.player import BagPlayer
+
+    rclpy.init()
+    received: list = []
+    player = BagPlayer(bag, rate=rate, topics=["camera/image_raw", "camera/camera_info"],
+                       wait_for_subscribers=60.0)
+    recorder = rclpy.create_node("epigraph_vo_demo_recorder")
+    recorder.create_subscription(Odometry, topic, received.append, 1000)
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
+    spin = threading.Thread(target=executor.spin, daemon=True)
+    spin.start()
+    try:
+        player.play()
+        last_count, last_change = -1, time.monotonic()
+        while len(received) < n_images and time.monotonic() - last_change < IDLE_TIMEOUT_S:
+            if len(received) != last_count:
+                last_count, last_change = len(received), time.monotonic()
+            time.sleep(0.1)
+    finally:
+        executor.shutdown()
+        player.destroy_node()
+        recorder.destroy_node()
+        rclpy.try_shutdown()
+    return received
+
+
+def odometry_to_camera_poses(messages, base_to_camera) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps and ``T_odom_cam`` from the node's base-frame odometry (its extrinsic undone)."""
+    from epigraph_vo.geometry import invert
+    from epigraph_vo.odometry.base_frame import extrinsic_to_T
+    from epigraph_vo.ros.conversions import pose_from_msg, stamp_to_sec
+
+    T_bc = extrinsic_to_T(base_to_camera)
+    stamps = np.array([stamp_to_sec(m.header.stamp) for m in messages])
+    poses = np.stack([invert(T_bc) @ pose_from_msg(m.pose.pose) @ T_bc for m in messages])
+    return stamps, poses
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bag", default=str(SAMPLE_BAG))
+    parser.add_argument("--out", default="out/demo")
+    parser.add_argument("--rate", type=float, default=1.0, help="playback rate (1: real time, 10 Hz)")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="extra vo_node parameter, e.g. solver.method:=ransac")
+    args = parser.parse_args(argv)
+
+    from epigraph_vo import config
+    from epigraph_vo.data.bag import BagSequence, read_ground_truth
+    from epigraph_vo.evaluation import evaluate, write_kitti, write_tum
+    from epigraph_vo.evaluation.plot import plot_evaluation
+    from epigraph_vo.files import atomic_write_text
+    from epigraph_vo.odometry.pipeline import associate
+    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
+
+    bag, out = Path(args.bag), Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    n_images = len(BagSequence(bag))
+    gt_stamps, gt_poses = read_ground_truth(bag)
+    cfg = config.load(None)
+    domain = random.randint(1, 200)
+    params = ["ros.processing_policy:=every_frame", *args.param]
+    print(f"demo: vo_node <- {bag.name} ({n_images} images at {args.rate}x), ROS_DOMAIN_ID={domain}")
+    os.environ.update(ros_env(domain))  # this process's player and recorder join the same domain
+    node = start_vo_node(domain, out / "vo_node.log", params)
+    try:
+        received = record_while_playing(bag, args.rate, n_images, cfg.ros.odom_topic)
+    finally:
+        code = stop(node)
+    print(f"demo: received {len(received)}/{n_images} odometry messages; vo_node exited with {code}")
+    if len(received) < 2:
+        print(f"demo: error: too few odometry messages; see {out / 'vo_node.log'}", file=sys.stderr)
+        return 1
+    stamps, poses = odometry_to_camera_poses(received, cfg.ros.base_to_camera)
+    idx = associate(gt_stamps, stamps)
+    if idx is None:
+        print("demo: error: odometry stamps do not match the ground truth", file=sys.stderr)
+        return 1
+    result = evaluate(gt_poses[idx], poses, "sim3")
+    write_kitti(out / "trajectory.kitti", poses)
+    write_tum(out / "trajectory.tum", stamps, poses)
+    metrics = dict(result.to_dict(), received=len(received), images=n_images)
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=1))
+    atomic_write_text(out / "metrics.txt", result.format_table() + "\n")
+    plot_evaluation(result, out / "trajectory.png", title=f"vo_node on {bag.name}")
+    print(result.format_table())
+    print(f"demo: wrote {out}/metrics.json, metrics.txt, trajectory.png, trajectory.kitti")
+    return 0 if code == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
