@@ -124,3 +124,7 @@ def test_bad_settings_are_one_line_errors():
         _sim(mode="underwater")
     with pytest.raises(SimulatorError, match="outlier ratio"):
         _sim(outlier_min=0.5, outlier_max=0.2)
+    with pytest.raises(SimulatorError, match="outlier ratio 1.0"):
+        _sim().pair(0, 0, outlier_ratio=1.0)
+    with pytest.raises(SimulatorError, match="no simulator setting 'aerial'"):
+        _sim().pair(0, 0, setting="aerial")

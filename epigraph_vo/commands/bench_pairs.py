@@ -31,13 +31,13 @@ def add_arguments(parser) -> None:
 
 
 def _ratios(text: str) -> list[float]:
-    from epigraph_vo.data.simulator import SimulatorError
+    from epigraph_vo.evaluation.pair_benchmark import BenchmarkError
     try:
         ratios = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise SimulatorError(f"--outliers: not a list of numbers: '{text}'") from None
+        raise BenchmarkError(f"--outliers: not a list of numbers: '{text}'") from None
     if not ratios or any(not 0.0 <= r < 1.0 for r in ratios):
-        raise SimulatorError(f"--outliers: ratios must lie in [0, 1), got '{text}'")
+        raise BenchmarkError(f"--outliers: ratios must lie in [0, 1), got '{text}'")
     return ratios
 
 

@@ -265,6 +265,8 @@ class CorrespondenceSimulator:
             raise SimulatorError(f"{s.name}: no motion in {_MAX_TRIES} tries left "
                                  f"{self.n_matches} points visible in both images")
         ratio = rng.uniform(*self.outlier_range) if outlier_ratio is None else float(outlier_ratio)
+        if not 0.0 <= ratio < 1.0:
+            raise SimulatorError(f"outlier ratio {ratio} must lie in [0, 1)")
         return self._pair(rng, s, R, t, points, T_rel, ratio, d)
 
     def pair(self, seed: int, index: int, **overrides) -> PairSample:

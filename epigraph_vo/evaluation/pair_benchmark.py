@@ -27,7 +27,7 @@ log = logging.getLogger(__name__)
 
 
 class BenchmarkError(EpigraphError):
-    """A solver selection that names no registered solver or shipped model."""
+    """A benchmark request (outlier ratios, solver names) that cannot run."""
 
 
 def network_models() -> list[str]:
