@@ -39,8 +39,13 @@ class Peer:
         return predicate()
 
     def wait_for_node(self, timeout: float = 30.0) -> bool:
-        return self.wait_for(lambda: self.image_pub.get_subscription_count() > 0
-                             and self.node.count_publishers("odom") > 0, timeout)
+        """Until the node's endpoints are matched, plus a second for discovery to settle on its side
+        (a best-effort sample sent the instant matching completes can still be lost)."""
+        up = self.wait_for(lambda: self.image_pub.get_subscription_count() > 0
+                           and self.info_pub.get_subscription_count() > 0
+                           and self.node.count_publishers("odom") > 0, timeout)
+        self.spin_for(1.0)
+        return up
 
     def camera_info(self, K: np.ndarray, width: int, height: int, stamp):
         from sensor_msgs.msg import CameraInfo

@@ -59,12 +59,15 @@ def test_images_before_camera_info_wait_and_bad_encodings_are_skipped(node_and_p
     peer.spin_for(1.0)
     assert proc.poll() is None and peer.odom == []
     assert "waiting for camera/camera_info" in log.read_text()
-    publish(peer, early, encoding="mono16")  # the first CameraInfo arrives with these
-    peer.wait_for(lambda: len(peer.odom) >= 1, timeout=20.0)
-    assert proc.poll() is None and "encoding 'mono16'" in log.read_text()
-    # only the newest image held back while waiting for K is processed, once K arrives
-    assert len(peer.odom) == 1
-    assert peer.odom[0].header.stamp == Peer.stamp(early[2].stamp)
+    # the newest image held back while waiting is processed once the first K arrives
+    f = early[-1]
+    peer.info_pub.publish(peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], peer.stamp(f.stamp)))
+    assert peer.wait_for(lambda: len(peer.odom) >= 1, timeout=20.0), log.read_text()
+    assert len(peer.odom) == 1 and peer.odom[0].header.stamp == Peer.stamp(f.stamp)
+    publish(peer, [g._replace(stamp=f.stamp + 0.1 * (i + 1)) for i, g in enumerate(early)], encoding="mono16")
+    peer.spin_for(1.0)
+    assert proc.poll() is None and len(peer.odom) == 1
+    assert "encoding 'mono16'" in log.read_text()
     peer.odom.clear()
 
 

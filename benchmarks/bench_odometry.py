@@ -1,0 +1,155 @@
+"""Odometry benchmarks (docs/BENCHMARKS.md, "Odometry pipeline and node").
+
+  python benchmarks/bench_odometry.py accuracy [--frames 300]   # replay: ATE, KITTI t_rel/r_rel per solver
+  python benchmarks/bench_odometry.py latency  [--frames 200]   # per-stage latency, sift at 640x192
+  python benchmarks/bench_odometry.py rss      [--frames 1000]  # vo_node peak RSS over N frames
+
+Every solver runs on the same frames in the same process, so the network is compared with
+RANSAC and MAGSAC++ under identical load. Prints markdown tables.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE_BAG = ROOT / "bags" / "sample_street"
+
+
+def solvers() -> list[str]:
+    """Classical solvers always; the network where its shipped weights load."""
+    from epigraph_vo import config
+    from epigraph_vo.solvers import make_solver
+
+    names = ["ransac", "magsac"]
+    try:
+        make_solver(config.from_dict({"solver": {"method": "network"}}))
+        names.append("network")
+    except Exception as exc:  # noqa: BLE001 - report, and benchmark what exists
+        print(f"(network solver unavailable: {exc})", file=sys.stderr)
+    return names
+
+
+def render(frames: int, seed: int, out: Path) -> Path:
+    from epigraph_vo import cli
+
+    if cli.main(["render", "--out", str(out), "--frames", str(frames), "--seed", str(seed)]) != 0:
+        raise SystemExit("render failed")
+    return out / "sequences" / "00"
+
+
+def replay(source: Path, method: str, out: Path, extra: dict | None = None):
+    from epigraph_vo import config
+    from epigraph_vo.commands.replay import load_sequence
+    from epigraph_vo.odometry.pipeline import OdometryPipeline
+
+    cfg = config.from_dict(dict({"solver.method": method}, **(extra or {})))
+    frames, gt = load_sequence(str(source), cfg)
+    return OdometryPipeline(frames, cfg, out, gt=gt, progress=False).run()
+
+
+def accuracy(args) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sources = {"sample bag (bags/sample_street)": SAMPLE_BAG,
+                   f"rendered, {args.frames} frames, seed {args.seed}": render(args.frames, args.seed, tmp / "seq")}
+        print("| sequence | solver | Sim(3) ATE [m] | KITTI t_rel [%] | KITTI r_rel [deg/100 m] | lost | length [m] |")
+        print("| --- | --- | --- | --- | --- | --- | --- |")
+        for name, source in sources.items():
+            for method in solvers():
+                result = replay(source, method, tmp / f"{method}-{len(name)}")
+                m = result.metrics
+                print(f"| {name} | {method} | {_fmt(m['ate_rmse'], 3)} | {_fmt(m['kitti_t_rel'], 2)} | "
+                      f"{_fmt(m['kitti_r_rel'], 2)} | {result.n_lost} | {m['length_m']:.0f} |")
+
+
+def _fmt(value, digits: int) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def latency(args) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        seq = render(args.frames, args.seed, Path(tmp) / "seq")
+        rows = {}
+        for method in solvers():
+            rows[method] = replay(seq, method, Path(tmp) / method).timing["summary_ms"]
+        stages = sorted({s for r in rows.values() for s in r if s != "total"}) + ["total"]
+        print("| solver | " + " | ".join(f"{s} median [ms]" for s in stages) + " | total p90 [ms] | rate [Hz] |")
+        print("| --- " * (len(stages) + 3) + "|")
+        for method, summary in rows.items():
+            cells = [f"{summary[s]['median']:.1f}" if summary.get(s, {}).get("n") else "-" for s in stages]
+            hz = 1e3 / summary["total"]["median"]
+            print(f"| {method} | " + " | ".join(cells) + f" | {summary['total']['p90']:.1f} | {hz:.1f} |")
+
+
+def rss_kb(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def rss(args) -> None:
+    """Feed vo_node ``--frames`` images (the sample bag, looped with increasing stamps)."""
+    import rclpy
+
+    sys.path.insert(0, str(ROOT / "test"))
+    from ros_harness import Peer  # the tests' rclpy peer
+
+    from epigraph_vo.data.bag import BagSequence
+    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
+
+    frames = list(BagSequence(SAMPLE_BAG))
+    domain = random.randint(1, 200)
+    os.environ.update(ros_env(domain))
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = start_vo_node(domain, Path(tmp) / "node.log", ["ros.processing_policy:=every_frame"])
+        rclpy.init()
+        peer = Peer()
+        samples = []
+        try:
+            if not peer.wait_for_node(60.0):
+                raise SystemExit("vo_node did not start")
+            period = len(frames) * 0.1
+            for i in range(args.frames):
+                f = frames[i % len(frames)]
+                peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
+                # keep at most a few frames in flight so RSS measures the node, not its queue
+                peer.wait_for(lambda: len(peer.odom) >= i - 2, timeout=10.0)
+                if i % 20 == 0:
+                    samples.append((i, rss_kb(proc.pid)))
+            peer.wait_for(lambda: len(peer.odom) >= args.frames, timeout=30.0)
+            samples.append((args.frames, rss_kb(proc.pid)))
+        finally:
+            peer.destroy()
+            rclpy.try_shutdown()
+            stop(proc)
+    warm = [kb for i, kb in samples if i >= args.warmup]
+    print(f"| frames | received | RSS after {args.warmup} frames [MB] | peak RSS [MB] | growth after warm-up [MB] |")
+    print("| --- | --- | --- | --- | --- |")
+    print(f"| {args.frames} | {len(peer.odom)} | {warm[0] / 1024:.1f} | {max(kb for _, kb in samples) / 1024:.1f} "
+          f"| {(max(warm) - warm[0]) / 1024:.1f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("what", choices=("accuracy", "latency", "rss"))
+    parser.add_argument("--frames", type=int, default=None)
+    parser.add_argument("--seed", type=int, default=42)
+    parser.add_argument("--warmup", type=int, default=100)
+    args = parser.parse_args()
+    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000}[args.what]
+    import logging
+    logging.basicConfig(level=logging.WARNING)
+    t0 = time.time()
+    {"accuracy": accuracy, "latency": latency, "rss": rss}[args.what](args)
+    print(f"\n({args.what}: {time.time() - t0:.0f} s; {os.cpu_count()} cores)", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
