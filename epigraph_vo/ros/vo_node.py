@@ -94,13 +94,22 @@ class VoNode(Node):
         return config_mod.from_dict(values)
 
     def _make_tf_broadcaster(self):
+        """tf2_ros's broadcaster; else /tf published directly where only tf2_msgs exists; else None."""
         try:
             from tf2_ros import TransformBroadcaster
+            return TransformBroadcaster(self)
         except ImportError:
-            self.get_logger().info("tf2_ros is not installed: the odom -> base TF is not published "
-                                   "(nav_msgs/Odometry still is)")
+            pass
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            self.get_logger().info("tf2_ros and tf2_msgs are not installed: the odom -> base TF is not "
+                                   "published (nav_msgs/Odometry still is)")
             return None
-        return TransformBroadcaster(self)
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        publisher = self.create_publisher(TFMessage, "/tf", qos)
+        self.get_logger().info("tf2_ros is not installed: publishing tf2_msgs/TFMessage on /tf directly")
+        return _DirectTfBroadcaster(publisher, TFMessage)
 
     # -- callbacks -----------------------------------------------------------------------------
 
@@ -213,6 +222,16 @@ class VoNode(Node):
             self._running = False
             self._wake.notify_all()
         self._worker.join(timeout=5.0)
+
+
+class _DirectTfBroadcaster:
+    """The one method of tf2_ros.TransformBroadcaster the node uses, over a plain publisher."""
+
+    def __init__(self, publisher, message_type):
+        self._publisher, self._type = publisher, message_type
+
+    def sendTransform(self, transform) -> None:  # noqa: N802 - tf2_ros's name
+        self._publisher.publish(self._type(transforms=[transform]))
 
 
 def _ros_default(value):
