@@ -2,8 +2,9 @@
 
     .venv/bin/python benchmarks/bench_simulator.py [--pairs 1000] [--matches 2000]
 
-Prints a markdown table of pairs per second (wall clock, after one warm-up pair). numpy's
-elementwise work is single-threaded, so this is one core's rate.
+Prints a markdown table of pairs per second after one warm-up pair, by wall clock and by the
+process's CPU time (the fairer figure on a shared machine). numpy's elementwise work is
+single-threaded, so this is one core's rate.
 """
 from __future__ import annotations
 
@@ -17,15 +18,15 @@ from epigraph_vo.data.simulator import make_simulator
 CASES = (("kitti", [1]), ("kitti", [1, 5, 10, 15, 20]), ("general", [1]), ("mixed", [1]))
 
 
-def rate(mode: str, spacings: list[int], pairs: int, matches: int) -> float:
-    """Pairs per second of ``sim.pair(seed, i)`` over ``pairs`` pairs."""
+def rate(mode: str, spacings: list[int], pairs: int, matches: int) -> tuple[float, float]:
+    """Pairs per second of ``sim.pair(seed, i)`` over ``pairs`` pairs: ``(wall, cpu)``."""
     cfg = dataclasses.replace(SimulatorConfig(), mode=mode, spacings=spacings, n_matches=matches)
     sim = make_simulator(cfg)
     sim.pair(0, 0)
-    start = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     for i in range(pairs):
         sim.pair(1, i)
-    return pairs / (time.perf_counter() - start)
+    return pairs / (time.perf_counter() - wall), pairs / (time.process_time() - cpu)
 
 
 def main() -> None:
@@ -33,11 +34,11 @@ def main() -> None:
     parser.add_argument("--pairs", type=int, default=1000)
     parser.add_argument("--matches", type=int, default=2000)
     args = parser.parse_args()
-    print("| mode | spacings (frames) | matches | pairs/s |")
-    print("|---|---|---|---|")
+    print("| mode | spacings (frames) | matches | pairs/s (wall) | pairs/s (CPU time) |")
+    print("|---|---|---|---|---|")
     for mode, spacings in CASES:
-        r = rate(mode, spacings, args.pairs, args.matches)
-        print(f"| {mode} | {','.join(map(str, spacings))} | {args.matches} | {r:.0f} |")
+        wall, cpu = rate(mode, spacings, args.pairs, args.matches)
+        print(f"| {mode} | {','.join(map(str, spacings))} | {args.matches} | {wall:.0f} | {cpu:.0f} |")
 
 
 if __name__ == "__main__":

@@ -215,9 +215,12 @@ class ConfidenceModel:
 
     def sample(self, rng: np.random.Generator, is_inlier: np.ndarray) -> np.ndarray:
         """``[N]`` bool -> ``[N]`` confidences in ``[0, 1]``."""
-        a = np.where(is_inlier, self.inlier[0], self.outlier[0])
-        b = np.where(is_inlier, self.inlier[1], self.outlier[1])
-        return rng.beta(a, b)
+        conf = np.empty(len(is_inlier))
+        n_in = int(np.count_nonzero(is_inlier))
+        # two scalar-parameter draws: several times faster than one with per-element parameters
+        conf[is_inlier] = rng.beta(*self.inlier, size=n_in)
+        conf[~is_inlier] = rng.beta(*self.outlier, size=len(is_inlier) - n_in)
+        return conf
 
 
 # ---------------------------------------------------------------------------------------------
