@@ -39,3 +39,22 @@
       base_to_camera: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
       processing_policy: latest  # latest (live: drop stale frames) | every_frame (bags)
       path_max_length: 10000  # poses kept in nav_msgs/Path
+    ba:
+      enabled: false  # refine keyframe poses with local BA (pipeline and node)
+      window: 10  # keyframes per window; the oldest kept one is held by a strong prior
+      pixel_sigma: 1.0  # 1-sigma keypoint noise, px
+      huber_k: 2.0  # Huber threshold on the reprojection error, px
+      robust_iterations: 3  # LM iterations before outliers are rejected (as ORB-SLAM does)
+      max_iterations: 5  # LM iterations of the solve after the rejection (warm-started)
+      relative_error_tol: 0.001  # LM stops when the error falls by less than this share
+      relative_pose_sigma: 1.0  # scale on the sigmas of the relative-pose factors
+      default_rot_sigma_deg: 0.5  # relative poses given without a covariance: rotation
+      default_trans_sigma_rel: 0.1  # ... and translation, as a fraction of the step length
+      anchor_sigma: 1.0e-06  # prior on the oldest kept pose, m and rad (effectively fixed)
+      min_landmarks: 3  # fewer triangulated landmarks skip the window
+      min_parallax_deg: 1.0  # a landmark's two most distant rays must differ by this
+      reproj_outlier_px: 3.0  # observations beyond this after a solve are rejected
+      gate_px: 30.0  # ... and beyond this under the initial values, before it (gross ones)
+      resolve_after_rejection: true  # solve once more without the rejected observations
+      max_landmarks: 1500  # cap per window, longest tracks first (bounds the solve time)
+      track_cell_px: 1.0  # keypoint identity: pixel cell size for chaining tracks

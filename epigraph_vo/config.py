@@ -223,12 +223,37 @@ def render_train_yaml(cfg: Any, indent: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 @dataclass
+class BAConfig:
+    """Sliding-window bundle adjustment over the last keyframes (epigraph_vo.ba)."""
+
+    enabled: bool = False  # refine keyframe poses with local BA (pipeline and node)
+    window: int = 10  # keyframes per window; the oldest kept one is held by a strong prior
+    pixel_sigma: float = 1.0  # 1-sigma keypoint noise, px
+    huber_k: float = 2.0  # Huber threshold on the reprojection error, px
+    robust_iterations: int = 3  # LM iterations before outliers are rejected (as ORB-SLAM does)
+    max_iterations: int = 5  # LM iterations of the solve after the rejection (warm-started)
+    relative_error_tol: float = 1.0e-3  # LM stops when the error falls by less than this share
+    relative_pose_sigma: float = 1.0  # scale on the sigmas of the relative-pose factors
+    default_rot_sigma_deg: float = 0.5  # relative poses given without a covariance: rotation
+    default_trans_sigma_rel: float = 0.1  # ... and translation, as a fraction of the step length
+    anchor_sigma: float = 1.0e-6  # prior on the oldest kept pose, m and rad (effectively fixed)
+    min_landmarks: int = 3  # fewer triangulated landmarks skip the window
+    min_parallax_deg: float = 1.0  # a landmark's two most distant rays must differ by this
+    reproj_outlier_px: float = 3.0  # observations beyond this after a solve are rejected
+    gate_px: float = 30.0  # ... and beyond this under the initial values, before it (gross ones)
+    resolve_after_rejection: bool = True  # solve once more without the rejected observations
+    max_landmarks: int = 1500  # cap per window, longest tracks first (bounds the solve time)
+    track_cell_px: float = 1.0  # keypoint identity: pixel cell size for chaining tracks
+
+
+@dataclass
 class Config:
     matcher: MatcherConfig = field(default_factory=MatcherConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
     solver: SolverConfig = field(default_factory=SolverConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
     ros: RosConfig = field(default_factory=RosConfig)
+    ba: BAConfig = field(default_factory=BAConfig)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -402,6 +427,7 @@ __all__ = [
     "Config", "ConfigError", "MatcherConfig", "GraphConfig", "SolverConfig", "OdometryConfig",
     "RosConfig",
     "SimulatorConfig",
+    "BAConfig",
     "load", "from_dict", "to_dict", "flatten", "unflatten", "save", "render_yaml",
     "field_types",
 ]

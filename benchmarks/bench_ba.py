@@ -1,0 +1,131 @@
+"""Profile the local bundle adjustment like the paper's BA table, on a synthetic street.
+
+A camera drives ``--keyframes`` keyframes ``--spacing`` m apart past facades and a road; every
+keyframe is matched with the previous ``--pairs`` keyframes (pixel noise ``--noise`` px, matcher
+recall ``--recall``, ``--outliers`` wrong matches), and its pose is chained from the refined
+previous pose with a noisy relative pose, as the odometry pipeline does. After each keyframe the
+window of the last ``--window`` keyframes is bundle-adjusted. Printed per window (median, p90):
+the BA time, one residual evaluation (``graph.error``) and one linearization (``graph.linearize``)
+in ms; the landmarks and observations per window; the keyframe-position RMSE with and without BA;
+and, as a machine-independent yardstick, the BA time over one OpenCV USAC_MAGSAC essential-matrix
+solve on a keyframe pair of the same run.
+
+    .venv/bin/python benchmarks/bench_ba.py --keyframes 40 --window 10
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--keyframes", type=int, default=40)
+    p.add_argument("--window", type=int, default=10)
+    p.add_argument("--spacing", type=float, default=1.0, help="m between keyframes")
+    p.add_argument("--density", type=float, default=25.0, help="scene points per metre of street")
+    p.add_argument("--noise", type=float, default=1.0, help="pixel noise sigma, px")
+    p.add_argument("--recall", type=float, default=0.8, help="share of true matches found per pair")
+    p.add_argument("--outliers", type=float, default=0.05, help="share of wrong matches")
+    p.add_argument("--pairs", type=int, default=2, help="matched keyframes before each")
+    p.add_argument("--rot-noise", type=float, default=0.2, help="relative-pose rotation noise, deg")
+    p.add_argument("--trans-noise", type=float, default=0.05, help="translation noise / step")
+    p.add_argument("--max-landmarks", type=int, default=None, help="override ba.max_landmarks")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default="", help="also write the per-window figures here")
+    return p.parse_args(argv)
+
+
+def magsac_ms(scene, rng) -> float:
+    """Median time of OpenCV's USAC_MAGSAC essential matrix on consecutive keyframe pairs."""
+    import cv2
+
+    times = []
+    for i in range(min(len(scene.poses) - 1, 10)):
+        a, b = scene.matches(i, i + 1, outlier_ratio=0.05, rng=rng)
+        start = time.perf_counter()
+        cv2.findEssentialMat(a, b, scene.K, method=cv2.USAC_MAGSAC, prob=0.999, threshold=1.0)
+        times.append((time.perf_counter() - start) * 1e3)
+    return float(np.median(times))
+
+
+def run(args) -> dict:
+    from tqdm import tqdm
+
+    from epigraph_vo.ba import BAProfile, make_bundle_adjuster
+    from epigraph_vo.ba.synthetic import noisy_relative, street_scene
+    from epigraph_vo.config import BAConfig
+
+    rng = np.random.default_rng(args.seed)
+    length = args.keyframes * args.spacing
+    scene = street_scene(args.keyframes, args.spacing, int(args.density * (length + 40.0)),
+                         args.noise, seed=args.seed)
+    cfg = BAConfig(enabled=True, window=args.window)
+    if args.max_landmarks is not None:
+        cfg.max_landmarks = args.max_landmarks
+    ba = make_bundle_adjuster(cfg)
+    profile, obs = BAProfile(), []
+    chained = [scene.poses[0]]  # the same odometry without BA
+    final = {}
+    for f in tqdm(range(args.keyframes), desc="BA windows", unit="kf"):
+        if f == 0:
+            ba.add_keyframe(0, scene.poses[0], scene.K)
+            continue
+        T_rel = noisy_relative(scene.relative(f - 1, f), args.rot_noise, args.trans_noise, rng)
+        chained.append(chained[-1] @ T_rel)
+        ba.add_keyframe(f, ba.pose(f - 1) @ T_rel, scene.K)
+        ba.add_relative_pose(f - 1, f, T_rel)
+        for d in range(1, args.pairs + 1):
+            if f - d >= 0 and f - d in ba.keyframes:
+                ba.add_matches(f - d, f, *scene.matches(f - d, f, args.outliers, args.recall, rng))
+        result = ba.optimize()
+        profile.add(result)
+        obs.append(result.n_observations)
+        final.update(result.poses)
+    truth = scene.poses[:, :3, 3]
+    rmse = lambda P: float(np.sqrt(np.mean(np.sum((P - truth) ** 2, axis=1))))  # noqa: E731
+    refined = np.stack([final.get(f, chained[f])[:3, 3] for f in range(args.keyframes)])
+    return {"profile": profile, "observations": obs, "rmse_ba": rmse(refined),
+            "rmse_odometry": rmse(np.stack([T[:3, 3] for T in chained])),
+            "magsac_ms": magsac_ms(scene, rng)}
+
+
+def report(args, out: dict) -> None:
+    prof = out["profile"]
+    summary = prof.summary()
+    print(f"windows solved: {len(prof.window_ms)}, skipped: {prof.n_skipped}; "
+          f"landmarks/window median {np.median(prof.n_landmarks):.0f}, "
+          f"observations/window median {np.median(out['observations']):.0f}")
+    print("| per window (W=%d) | median ms | p90 ms |" % args.window)
+    print("|---|---|---|")
+    for name in ("window_ms", "residual_ms", "jacobian_ms"):
+        print(f"| {name} | {summary[name]['median']:.1f} | {summary[name]['p90']:.1f} |")
+    print(f"USAC_MAGSAC essential matrix on one pair: {out['magsac_ms']:.1f} ms; "
+          f"BA window / MAGSAC = {summary['window_ms']['median'] / out['magsac_ms']:.1f}x")
+    print(f"keyframe position RMSE: odometry {out['rmse_odometry']:.3f} m, "
+          f"with BA {out['rmse_ba']:.3f} m")
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        out = run(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    report(args, out)
+    if args.json:
+        from epigraph_vo.files import atomic_write_text
+
+        data = {k: v for k, v in out.items() if k != "profile"}
+        data["ba"] = out["profile"].as_dict()
+        atomic_write_text(args.json, json.dumps(data, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,295 @@
+"""Sliding-window bundle adjustment over the last W keyframes.
+
+The caller feeds keyframes (pose ``T_w_c`` and intrinsics), pixel matches between keyframe pairs
+and the relative poses the solver measured, then calls :meth:`LocalBundleAdjuster.optimize` once
+per new keyframe. Each window:
+
+1. chains the window's matches into tracks (:mod:`epigraph_vo.ba.tracks`);
+2. triangulates them with the current poses, keeping landmarks in front of every camera and with
+   enough parallax; tracks solved in the previous window start from that solution instead;
+   observations more than ``gate_px`` off under these initial values are dropped (gross outliers);
+3. solves Huber projection factors + relative-pose factors (they hold the monocular scale) + a
+   strong prior on the oldest kept keyframe (it is effectively fixed: this is how the window
+   slides, no marginalization) with Levenberg-Marquardt for ``robust_iterations``;
+4. rejects observations beyond ``reproj_outlier_px``, remembers them for later windows, and solves
+   once more without them for up to ``max_iterations``.
+
+Degenerate windows (too few keyframes or landmarks, no parallax, a gtsam failure) are skipped
+with a log line and the poses left as they were; :meth:`optimize` never raises on geometry.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from collections import OrderedDict
+
+import numpy as np
+
+from epigraph_vo.ba.factors import RelativePoseFactor, build_graph, extract, solve
+from epigraph_vo.ba.result import BAResult
+from epigraph_vo.ba.tracks import PairMatches, Tracks, build_tracks, node_codes, pixel_cells
+from epigraph_vo.ba.memory import PointMemory
+from epigraph_vo.ba.triangulation import (observation_depths, reprojection_errors,
+                                          triangulate_tracks)
+from epigraph_vo.geometry.se3 import invert
+
+logger = logging.getLogger(__name__)
+
+
+class LocalBundleAdjuster:
+    """Keyframe poses, matches and relative poses of the last ``window`` keyframes, and their BA.
+
+    Poses are ``T_w_c`` ``[4, 4]`` (camera-to-world, camera z forward); pixels ``(u, v)``; relative
+    poses ``T_rel = inv(T_w_i) @ T_w_j`` (``CONVENTIONS.md``). Not thread-safe: call it from one
+    thread (a BA worker) at a time.
+    """
+
+    def __init__(self, window: int = 10, pixel_sigma: float = 1.0, huber_k: float = 2.0,
+                 robust_iterations: int = 3, max_iterations: int = 5,
+                 relative_error_tol: float = 1e-3,
+                 relative_pose_sigma: float = 1.0, default_rot_sigma_deg: float = 0.5,
+                 default_trans_sigma_rel: float = 0.1, anchor_sigma: float = 1e-6,
+                 min_landmarks: int = 3, min_parallax_deg: float = 1.0,
+                 reproj_outlier_px: float = 3.0, gate_px: float = 30.0,
+                 resolve_after_rejection: bool = True,
+                 max_landmarks: int = 1500, track_cell_px: float = 1.0):
+        self.window = max(2, int(window))
+        self.pixel_sigma = float(pixel_sigma)
+        self.huber_k = float(huber_k)
+        self.robust_iterations = max(1, int(robust_iterations))
+        self.max_iterations = int(max_iterations)
+        self.relative_error_tol = float(relative_error_tol)
+        self.relative_pose_sigma = float(relative_pose_sigma)
+        self.default_rot_sigma = np.radians(float(default_rot_sigma_deg))
+        self.default_trans_sigma_rel = float(default_trans_sigma_rel)
+        self.anchor_sigma = float(anchor_sigma)
+        self.min_landmarks = int(min_landmarks)
+        self.min_parallax_deg = float(min_parallax_deg)
+        self.reproj_outlier_px = float(reproj_outlier_px)
+        self.gate_px = float(gate_px)
+        self.resolve_after_rejection = bool(resolve_after_rejection)
+        self.max_landmarks = int(max_landmarks)
+        self.track_cell_px = float(track_cell_px)
+        self._poses: OrderedDict[int, np.ndarray] = OrderedDict()  # window order, oldest first
+        self._K: dict[int, np.ndarray] = {}
+        self._matches: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self._relative: dict[tuple[int, int], tuple[np.ndarray, np.ndarray | None]] = {}
+        self._blocked: dict[int, set[int]] = {}  # kf id -> pixel cells rejected as outliers
+        self._memory = PointMemory()  # the last window's solved points, initial values
+
+    # -- feeding the window -------------------------------------------------------------------
+
+    @property
+    def keyframes(self) -> list[int]:
+        """Keyframe ids in the window, oldest first."""
+        return list(self._poses)
+
+    def pose(self, kf_id: int) -> np.ndarray:
+        """Current (refined where solved) ``T_w_c`` of a keyframe in the window."""
+        return self._poses[kf_id].copy()
+
+    def add_keyframe(self, kf_id: int, T_w_c: np.ndarray, K: np.ndarray) -> None:
+        """Append a keyframe; the oldest leaves the window once it holds more than ``window``.
+
+        Chain ``T_w_c`` from the refined pose of the previous keyframe (:meth:`pose`), so the
+        window starts from the refined trajectory.
+        """
+        self._poses[kf_id] = np.array(T_w_c, dtype=float).reshape(4, 4)
+        self._K[kf_id] = np.array(K, dtype=float).reshape(3, 3)
+        while len(self._poses) > self.window:
+            self._forget(next(iter(self._poses)))
+
+    def set_pose(self, kf_id: int, T_w_c: np.ndarray) -> None:
+        """Replace a keyframe's pose (e.g. after a relocalization)."""
+        self._poses[kf_id] = np.array(T_w_c, dtype=float).reshape(4, 4)
+
+    def add_matches(self, kf_i: int, kf_j: int, kpts_i: np.ndarray, kpts_j: np.ndarray) -> None:
+        """Matched pixels ``[N, 2]`` between two keyframes in the window (inliers preferred)."""
+        if kf_i not in self._poses or kf_j not in self._poses or kf_i == kf_j:
+            logger.debug("BA: matches %s-%s ignored (not both in the window)", kf_i, kf_j)
+            return
+        self._matches[(kf_i, kf_j)] = (np.asarray(kpts_i, dtype=float).reshape(-1, 2),
+                                       np.asarray(kpts_j, dtype=float).reshape(-1, 2))
+
+    def add_relative_pose(self, kf_i: int, kf_j: int, T_rel: np.ndarray,
+                          cov: np.ndarray | None = None) -> None:
+        """A measured ``T_rel = inv(T_w_i) @ T_w_j`` (metric: it holds the window's scale).
+
+        cov: ``[6, 6]`` ``(tx, ty, tz, rx, ry, rz)`` in m^2 and rad^2, in camera i's frame; None
+        (or not positive definite) uses the default sigmas, the translation's relative to |t|.
+        """
+        if kf_i not in self._poses or kf_j not in self._poses or kf_i == kf_j:
+            logger.debug("BA: relative pose %s-%s ignored (not both in the window)", kf_i, kf_j)
+            return
+        self._relative[(kf_i, kf_j)] = (np.array(T_rel, dtype=float).reshape(4, 4),
+                                        None if cov is None else np.array(cov, dtype=float))
+
+    # -- one window ---------------------------------------------------------------------------
+
+    def optimize(self) -> BAResult:
+        """Bundle-adjust the window; refined poses replace the stored ones and are returned."""
+        start = time.perf_counter()
+        result, graph, values = self._adjust()
+        result.window_ms = (time.perf_counter() - start) * 1e3
+        if result.ok:
+            result.residual_ms, result.jacobian_ms = _profile(graph, values)
+        else:
+            logger.info("BA window %s skipped: %s", self.keyframes, result.skipped)
+        return result
+
+    def _adjust(self):
+        """Steps 1-4 of the module docstring; returns ``(BAResult, graph, values)``."""
+        ids = self.keyframes
+        T = np.stack([self._poses[k] for k in ids]) if ids else np.zeros((0, 4, 4))
+        if len(ids) < 2:
+            return self._skip(f"fewer than 2 keyframes in the window ({len(ids)})"), None, None
+        K = np.stack([self._K[k] for k in ids])
+        tracks = build_tracks(self._pairs(ids), self.track_cell_px, self._blocked_codes(ids))
+        tracks, points, why = self._landmarks(tracks, T, K)
+        if why:
+            return self._skip(why), None, None
+        n_total = len(tracks)
+        tracks, points = self._gate(tracks, points, T, K)
+        if tracks.n_tracks < self.min_landmarks:
+            return self._skip(f"fewer than {self.min_landmarks} landmarks within "
+                              f"{self.gate_px:g} px of the initial poses"), None, None
+        relative = self._relative_factors(ids)
+        try:
+            # robust stage: a few Huber iterations, enough to tell outliers apart (as ORB-SLAM)
+            graph, values, T, points, iterations, initial = self._solve(
+                tracks, points, T, K, relative, self.robust_iterations)
+            tracks, points = self._reject(tracks, points, T, K, ids)
+            n_rejected = n_total - len(tracks)
+            if tracks.n_tracks < self.min_landmarks:
+                return self._skip(f"fewer than {self.min_landmarks} landmarks after outlier "
+                                  f"rejection ({tracks.n_tracks})"), None, None
+            unfinished = iterations >= self.robust_iterations
+            if (n_rejected and self.resolve_after_rejection) or unfinished:
+                graph, values, T, points, more, _ = self._solve(tracks, points, T, K, relative,
+                                                                self.max_iterations)
+                iterations += more
+        except RuntimeError as exc:  # gtsam's IndeterminantLinearSystem, cheirality, ...
+            return self._skip(f"gtsam: {str(exc).strip().splitlines()[0]}"), None, None
+        if not np.isfinite(T).all():
+            return self._skip("non-finite solution"), None, None
+        self._poses.update({k: T[v] for v, k in enumerate(ids)})
+        self._memory.store(tracks, points, ids)
+        result = BAResult(self._copy_poses(), tracks.n_tracks, len(tracks), n_rejected,
+                          iterations=iterations, initial_error=initial,
+                          final_error=float(graph.error(values)))
+        return result, graph, values
+
+    def _landmarks(self, tracks: Tracks, T: np.ndarray, K: np.ndarray):
+        """Triangulated landmarks that pass cheirality and parallax, longest tracks first."""
+        marks = triangulate_tracks(tracks, T, K)
+        steep = marks.parallax_deg >= self.min_parallax_deg
+        usable = steep & marks.valid
+        if tracks.n_tracks < self.min_landmarks:
+            return tracks, None, (f"fewer than {self.min_landmarks} landmarks "
+                                  f"({tracks.n_tracks} tracks)")
+        if steep.sum() < self.min_landmarks:
+            return tracks, None, (f"no parallax: {int(steep.sum())} of {tracks.n_tracks} tracks "
+                                  f"above {self.min_parallax_deg:g} deg")
+        if usable.sum() < self.min_landmarks:
+            return tracks, None, (f"fewer than {self.min_landmarks} landmarks ({int(usable.sum())}"
+                                  f" in front of the cameras from {tracks.n_tracks} tracks)")
+        keep = _longest(tracks.lengths(), marks.parallax_deg, usable, self.max_landmarks)
+        tracks = tracks.select_tracks(keep)
+        return tracks, self._warm_start(tracks, marks.points[keep], T), ""
+
+    def _warm_start(self, tracks: Tracks, points: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """Points solved in the last window replace fresh triangulations where still in front."""
+        recalled, found = self._memory.recall(tracks, self.keyframes)
+        depth = observation_depths(np.where(found[:, None], recalled, points), tracks, invert(T))
+        behind = np.bincount(tracks.track, weights=depth <= 0, minlength=tracks.n_tracks) > 0
+        use = found & ~behind
+        return np.where(use[:, None], recalled, points)
+
+    def _solve(self, tracks: Tracks, points: np.ndarray, T: np.ndarray, K: np.ndarray,
+               relative: list[RelativePoseFactor], max_iterations: int):
+        fixed = self._fixed_views(tracks, relative, len(T))
+        graph, values = build_graph(tracks, points, T, K, relative, fixed, self.pixel_sigma,
+                                    self.huber_k, self.anchor_sigma)
+        initial = float(graph.error(values))
+        values, iterations = solve(graph, values, max_iterations, self.relative_error_tol)
+        T, points = extract(values, len(T), tracks.n_tracks)
+        return graph, values, T, points, iterations, initial
+
+    def _gate(self, tracks: Tracks, points: np.ndarray, T: np.ndarray,
+              K: np.ndarray) -> tuple[Tracks, np.ndarray]:
+        """Drop gross outliers before solving: Huber would still let them slow LM down."""
+        good = reprojection_errors(points, tracks, T, K) <= self.gate_px
+        if good.all():
+            return tracks, points
+        return tracks.select(good), points[tracks.surviving(good)]
+
+    def _reject(self, tracks: Tracks, points: np.ndarray, T: np.ndarray, K: np.ndarray,
+                ids: list[int]) -> tuple[Tracks, np.ndarray]:
+        """Drop observations beyond the threshold (and landmarks left with one view)."""
+        good = reprojection_errors(points, tracks, T, K) <= self.reproj_outlier_px
+        if good.all():
+            return tracks, points
+        for v, cell in zip(tracks.view[~good], tracks.cells[~good]):
+            self._blocked.setdefault(ids[v], set()).add(int(cell))
+        return tracks.select(good), points[tracks.surviving(good)]
+
+    def _fixed_views(self, tracks: Tracks, relative: list[RelativePoseFactor],
+                     n_views: int) -> list[int]:
+        """The oldest view, plus views with neither 3 observations nor a relative pose."""
+        seen = np.bincount(tracks.view, minlength=n_views)
+        linked = {r.view_i for r in relative} | {r.view_j for r in relative}
+        return [0] + [v for v in range(1, n_views) if seen[v] < 3 and v not in linked]
+
+    # -- bookkeeping --------------------------------------------------------------------------
+
+    def _pairs(self, ids: list[int]) -> list[PairMatches]:
+        view = {k: v for v, k in enumerate(ids)}
+        return [PairMatches(view[i], view[j], a, b) for (i, j), (a, b) in self._matches.items()]
+
+    def _blocked_codes(self, ids: list[int]) -> np.ndarray:
+        codes = [node_codes(v, np.fromiter(self._blocked[k], dtype=np.int64))
+                 for v, k in enumerate(ids) if self._blocked.get(k)]
+        return np.concatenate(codes) if codes else np.zeros(0, dtype=np.int64)
+
+    def _relative_factors(self, ids: list[int]) -> list[RelativePoseFactor]:
+        view = {k: v for v, k in enumerate(ids)}
+        return [RelativePoseFactor(view[i], view[j], T_rel, self._covariance(T_rel, cov))
+                for (i, j), (T_rel, cov) in self._relative.items()]
+
+    def _covariance(self, T_rel: np.ndarray, cov: np.ndarray | None) -> np.ndarray:
+        """The given covariance if positive definite, else the defaults; times the sigma scale²."""
+        if cov is None or cov.shape != (6, 6) or np.linalg.eigvalsh(0.5 * (cov + cov.T)).min() <= 0:
+            sigma_t = self.default_trans_sigma_rel * max(np.linalg.norm(T_rel[:3, 3]), 1e-3)
+            cov = np.diag([sigma_t ** 2] * 3 + [self.default_rot_sigma ** 2] * 3)
+        return cov * self.relative_pose_sigma ** 2
+
+    def _forget(self, kf_id: int) -> None:
+        del self._poses[kf_id]
+        self._K.pop(kf_id, None)
+        self._blocked.pop(kf_id, None)
+        self._matches = {p: m for p, m in self._matches.items() if kf_id not in p}
+        self._relative = {p: r for p, r in self._relative.items() if kf_id not in p}
+
+    def _copy_poses(self) -> dict[int, np.ndarray]:
+        return {k: T.copy() for k, T in self._poses.items()}
+
+    def _skip(self, why: str) -> BAResult:
+        return BAResult(self._copy_poses(), skipped=why)
+
+
+def _longest(lengths: np.ndarray, parallax: np.ndarray, usable: np.ndarray, cap: int) -> np.ndarray:
+    """``[n]`` bool: the ``cap`` usable tracks with most views (then most parallax)."""
+    order = np.lexsort((-parallax, -lengths))
+    order = order[usable[order]][:max(cap, 0)]
+    keep = np.zeros(len(lengths), dtype=bool)
+    keep[order] = True
+    return keep
+
+
+def _profile(graph, values) -> tuple[float, float]:
+    """Milliseconds of one residual evaluation and one linearization (the paper's BA table)."""
+    start = time.perf_counter()
+    graph.error(values)
+    mid = time.perf_counter()
+    graph.linearize(values)
+    return (mid - start) * 1e3, (time.perf_counter() - mid) * 1e3
