@@ -143,11 +143,11 @@ class NetworkConfig:
 
     architecture: str = "gcn3gat"  # gat2gcn | gcn3gat | gin_sumpool | crossgraph
     head: str = "nullspace"  # regression (the paper's q, t MLPs) | nullspace (weighted 8-point)
-    in_features: int = 6  # node feature width: 6 = [x1_hat; x2_hat]; 8 with graph.extra_features
+    in_features: int = 6  # node feature width: 6 = [x1_hat; x2_hat]; 9 with graph.extra_features
     hidden: int = 64  # feature width of every layer
     gat_heads: int = 4  # attention heads of the GAT layer (hidden must divide by it)
     context_tokens: int = 8  # crossgraph: learned global tokens of the cross-attention
-    reweight_iterations: int = 2  # nullspace: Ranftl-style re-weighting passes after the first
+    reweight_iterations: int = 3  # nullspace: Ranftl-style re-weighting passes after the first
 
 
 @dataclass
@@ -221,29 +221,6 @@ def render_train_yaml(cfg: Any, indent: str = "") -> str:
         text = text.removesuffix("\n...").removesuffix("...").strip()
         lines.append(f"{indent}{f.name}: {text}{note}")
     return "\n".join(lines) + "\n"
-
-@dataclass
-class BAConfig:
-    """Sliding-window bundle adjustment over the last keyframes (epigraph_vo.ba)."""
-
-    enabled: bool = False  # refine keyframe poses with local BA (pipeline and node)
-    window: int = 10  # keyframes per window; the oldest kept one is held by a strong prior
-    pixel_sigma: float = 1.0  # 1-sigma keypoint noise, px
-    huber_k: float = 2.0  # Huber threshold on the reprojection error, px
-    robust_iterations: int = 3  # LM iterations before outliers are rejected (as ORB-SLAM does)
-    max_iterations: int = 5  # LM iterations of the solve after the rejection (warm-started)
-    relative_error_tol: float = 1.0e-3  # LM stops when the error falls by less than this share
-    relative_pose_sigma: float = 1.0  # scale on the sigmas of the relative-pose factors
-    default_rot_sigma_deg: float = 0.5  # relative poses given without a covariance: rotation
-    default_trans_sigma_rel: float = 0.1  # ... and translation, as a fraction of the step length
-    anchor_sigma: float = 1.0e-6  # prior on the oldest kept pose, m and rad (effectively fixed)
-    min_landmarks: int = 3  # fewer triangulated landmarks skip the window
-    min_parallax_deg: float = 1.0  # a landmark's two most distant rays must differ by this
-    reproj_outlier_px: float = 3.0  # observations beyond this after a solve are rejected
-    gate_px: float = 30.0  # ... and beyond this under the initial values, before it (gross ones)
-    resolve_after_rejection: bool = True  # solve once more without the rejected observations
-    max_landmarks: int = 1500  # cap per window, longest tracks first (bounds the solve time)
-    track_cell_px: float = 1.0  # keypoint identity: pixel cell size for chaining tracks
 
 
 @dataclass

@@ -50,22 +50,25 @@ def _residual_feature(E: torch.Tensor, x1: torch.Tensor, x2: torch.Tensor) -> to
 class NullspaceHead(nn.Module):
     """Per-node inlier weights and the essential matrix they imply.
 
-    ``forward(h [M, H], g [B, H], x [M, F], batch [M]) -> {"E_iters": [B, 3, 3] per pass,
-    "logit_iters": [M] per pass}``: pass 0 weighs from the graph features alone; each of the
-    ``iterations`` following passes adds a residual update from ``(h, Sampson residual, logit)``.
+    ``forward(h [M, H], g [B, H], x [M, F], batch [M], E_coarse [B, 3, 3]) -> {"E_iters":
+    [B, 3, 3] per pass, "logit_iters": [M] per pass}``: pass 0 weighs from the graph features and
+    the Sampson residual under ``E_coarse`` (the regression head's); each of the ``iterations``
+    following passes adds a residual update from ``(h, Sampson residual, logit)``.
     Every ``E`` has ``|E|_F = sqrt(2)`` and an arbitrary sign, and is not projected onto the
     essential manifold (see ``weighted_eight_point``). Eight-point runs in float64.
     """
 
     def __init__(self, hidden: int, iterations: int):
         super().__init__()
-        self.initial = mlp([2 * hidden, hidden, 1])
+        self.initial = mlp([2 * hidden + 1, hidden, 1])
         self.reweight = nn.ModuleList([mlp([hidden + 2, hidden, 1]) for _ in range(iterations)])
 
-    def forward(self, h, g, x, batch) -> dict:
+    def forward(self, h, g, x, batch, E_coarse) -> dict:
         x1, mask = to_dense_batch(x[:, 0:3].double(), batch, batch_size=len(g))
         x2, _ = to_dense_batch(x[:, 3:6].double(), batch, batch_size=len(g))
-        logit = self.initial(torch.cat([h, g[batch]], dim=-1))[:, 0]
+        # pass 0 also sees each node's residual under the regression head's coarse E
+        r = _residual_feature(E_coarse.detach().double(), x1, x2)[mask].to(h.dtype)
+        logit = self.initial(torch.cat([h, g[batch], r[:, None]], dim=-1))[:, 0]
         E = self._solve(logit, batch, mask, x1, x2)
         E_iters, logit_iters = [E.float()], [logit]
         for step in self.reweight:

@@ -19,7 +19,7 @@ class PoseNetwork(nn.Module):
     """
 
     def __init__(self, architecture: str, head: str, in_features: int = 6, hidden: int = 64,
-                 gat_heads: int = 4, context_tokens: int = 8, reweight_iterations: int = 2):
+                 gat_heads: int = 4, context_tokens: int = 8, reweight_iterations: int = 3):
         super().__init__()
         if head not in HEADS:
             raise ValueError(f"unknown head '{head}' (known: {', '.join(HEADS)})")
@@ -55,7 +55,7 @@ class PoseNetwork(nn.Module):
         h, g = self.backbone(x, data.edge_index, edge_weight, batch, num_graphs)
         out = self.regression(g)
         if self.nullspace is not None:
-            out.update(self.nullspace(h, g, x, batch))
+            out.update(self.nullspace(h, g, x, batch, out["E"]))
             out["weights"] = torch.sigmoid(out["logit_iters"][-1])
         return out
 

@@ -1,0 +1,73 @@
+# Training settings of the shipped models (epigraph_vo/models/MODEL_CARD.md): every key of
+# TrainConfig (epigraph_vo/config.py). The paper trains with lr 1e-4 for 12 epochs; the shipped
+# models had ~5 CPU minutes each, hence lr 1e-3 and 3 epochs. graph.tau = 1 keeps every match
+# (see the model card: pruning with the paper's tau under a 64-hypothesis E0 lost the inliers).
+# Run: epigraph-vo train --config config/train.yaml --out runs/gcn3gat
+#      [--set network.architecture=crossgraph]   (torchrun --nproc_per_node=N works the same)
+seed: 7  # torch seed (< 1000)
+epochs: 3  # passes over the training split
+batch_size: 4  # graphs per step (per process under torchrun)
+lr: 0.001  # Adam learning rate
+weight_decay: 0.0  # Adam weight decay
+grad_clip: 1.0  # max gradient norm per step (0 = off)
+device: auto  # auto | cpu | cuda | cuda:N (torchrun: cuda:LOCAL_RANK)
+num_threads: 1  # torch CPU threads per process; 0 = torch's default
+lambda_pose: 1.0  # lambda_P on L_q + L_td + L_ts
+lambda_F: 1.0  # lambda_F on |E_pr - E_gt|_F
+lambda_svd: 0.1  # lambda_SVD on (s1 - s2)^2 + s3^2
+lambda_yaw: 1.0  # lambda_psi on the wrapped yaw error (radians)
+lambda_inlier: 1.0  # nullspace head: weight of the inlier BCE
+network:
+  architecture: gcn3gat  # gat2gcn | gcn3gat | gin_sumpool | crossgraph
+  head: nullspace  # regression (the paper's q, t MLPs) | nullspace (weighted 8-point)
+  in_features: 6  # node feature width: 6 = [x1_hat; x2_hat]; 9 with graph.extra_features
+  hidden: 64  # feature width of every layer
+  gat_heads: 4  # attention heads of the GAT layer (hidden must divide by it)
+  context_tokens: 8  # crossgraph: learned global tokens of the cross-attention
+  reweight_iterations: 3  # nullspace: Ranftl-style re-weighting passes after the first
+graph:
+  k: 6  # neighbours per node in image 1 (the paper's k)
+  variant: knn  # knn | soft | mutual | radius (the paper's ablation)
+  radius: 0.05  # radius variant: neighbourhood in normalized image-1 coordinates
+  soft_sigma: 0.02  # soft variant: Gaussian width of edge weights (normalized coords)
+  tau: 1.0  # Sampson threshold that keeps a node in the epipolar graph
+  e0_method: ransac  # eight_point (top-confidence matches) | ransac (short RANSAC)
+  e0_top: 64  # eight_point: number of highest-confidence matches used
+  e0_iterations: 64  # ransac: hypotheses drawn for E0
+  min_nodes: 16  # fewer nodes after pruning triggers the documented fallback
+  extra_features: false  # append confidence and flow to the 6-D node features
+  radius_max_neighbors: 32  # radius variant: cap on neighbours per node (bounds memory)
+  e0_seed: 0  # ransac: seed of the minimal-sample draws (reproducible graphs)
+data:
+  pairs: 1500  # simulated pairs (train + validation); 0 = cached pairs only
+  seed: 11  # simulator stream; training seeds stay < 1000, bench-pairs uses others
+  cache: ''  # cached real pairs (.npz file or folder of shards); empty = none
+  val_fraction: 0.2  # share held out for validation (the paper's 80/20 split)
+  inlier_tau: 0.0001  # Sampson threshold of the inlier labels under the true E
+  sim:
+    mode: kitti  # kitti (car motion, street scene) | general (6-DoF, aerial/handheld) | mixed
+    general_fraction: 0.3  # mixed mode: share of pairs drawn in the general 6-DoF mode
+    image_size: [640, 192]  # width height in px
+    intrinsics: []  # fx fy cx cy px; empty = KITTI 00's K scaled
+    n_matches: 1000  # correspondences per pair (inliers + outliers)
+    outlier_min: 0.0  # outlier ratio is drawn uniformly in [outlier_min, outlier_max]
+    outlier_max: 0.9  # set both equal for a fixed ratio
+    outlier_mix: [0.4, 0.3, 0.3]  # uniform near-miss repeated
+    near_miss_px: [5.0, 40.0]  # near-miss offset range, px
+    repeat_period_m: [1.5, 4.0]  # repeated-structure period
+    pixel_noise_px: [0.5, 1.0]  # Gaussian sigma range, px
+    spacings: [1]  # frame gaps d; kitti motion scales with d
+    forward_m: [0.5, 2.0]  # kitti: forward travel per frame
+    turn_prob: 0.3  # kitti: share of pairs taken in a turn
+    yaw_rate_deg: [1.0, 4.0]  # kitti: yaw per frame in turns
+    straight_yaw_deg: 0.3  # kitti: yaw std per frame on straights
+    max_yaw_deg: 35.0  # kitti: cap on the yaw of one pair (keeps the views overlapping)
+    pitch_roll_deg: 0.5  # kitti: std of pitch and roll per pair (suspension)
+    camera_height_m: 1.65  # kitti: camera above the road (KITTI's)
+    street_half_width_m: [4.0, 12.0]  # kitti: facade distance
+    depth_m: [3.0, 80.0]  # depth range of scene points
+    clutter_prob: 0.15  # kitti: share of points on occluders (cars, poles) before the facade
+    general_rotation_deg: 30.0  # general: max rotation angle (random axis)
+    general_baseline_m: [0.1, 2.0]  # general: |t| range
+    conf_inlier: [5.0, 2.0]  # Beta(a, b) of inlier conf
+    conf_outlier: [2.0, 4.0]  # Beta(a, b) of outlier conf

@@ -1,0 +1,62 @@
+"""`epigraph-vo train`: train the relational pose network (also under `torchrun` for DDP)."""
+from __future__ import annotations
+
+import logging
+import os
+
+NAME = "train"
+HELP = ("train the relational pose network on simulated and/or cached pairs; the same command "
+        "runs under `torchrun --nproc_per_node=N` (DDP)")
+
+log = logging.getLogger(__name__)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--config", default=None,
+                        help="training YAML (config/train.yaml lists every key); default: the "
+                             "paper's settings")
+    parser.add_argument("--out", required=True,
+                        help="output folder: best.pt, last.pt, train_log.csv, train.yaml")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --out from its last.pt")
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE",
+                        help="override one key, e.g. --set network.architecture=crossgraph "
+                             "(value parsed as YAML; repeatable)")
+
+
+def _overrides(items: list[str]) -> dict:
+    from epigraph_vo.config import ConfigError
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set expects KEY=VALUE, got '{item}'")
+        out[key.strip()] = _number_or_yaml(value)
+    return out
+
+
+def _number_or_yaml(text: str):
+    """YAML 1.1 reads ``1e-3`` as a string; numbers are read as numbers first."""
+    import yaml
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return yaml.safe_load(text)
+
+
+def run(args) -> int:
+    from epigraph_vo import config
+    from epigraph_vo.network.train import train
+
+    cfg = config.load_train(args.config, _overrides(args.overrides))
+    metrics = train(cfg, args.out, resume=args.resume)
+    if metrics and os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 speaks
+        log.info("best epoch %s: %s", metrics.get("epoch"), ", ".join(
+            f"{k} {float(v):.4g}" for k, v in metrics.items() if k.startswith("val_")))
+    return 0

@@ -1,0 +1,145 @@
+"""``NetworkSolver``: the relational pose network behind the common solver interface.
+
+``solve(matches, K0, K1)``: (1) build the epipolar graph (timed ``graph``), (2) run the network
+(timed ``network``), (3) turn the chosen head's output into ``R``, ``t`` and the regressed scale
+(timed ``pose``). It never raises: any failure is a ``PoseEstimate.failure``.
+
+Shipped models live in ``epigraph_vo/models/<architecture>.pt``; a model is named
+``ARCHITECTURE/HEAD`` (``gcn3gat/nullspace``). A checkpoint trained with the nullspace head holds
+the regression head too, so it offers both names. A path to a ``.pt`` file also names a model.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.matching.base import Matches
+from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
+
+log = logging.getLogger(__name__)
+
+MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+DEFAULT_MODEL = "gcn3gat/nullspace"  # best validation error of the shipped models (MODEL_CARD.md)
+
+
+class NetworkSolverError(EpigraphError):
+    """A model name or checkpoint that does not resolve to shipped or given weights."""
+
+
+def _heads_of(path: Path) -> tuple[str, ...]:
+    from epigraph_vo.network.checkpoint import read_checkpoint
+    head = read_checkpoint(path)["head"]
+    return ("regression", "nullspace") if head == "nullspace" else ("regression",)
+
+
+def available_models(models_dir: Path = MODELS_DIR) -> list[str]:
+    """``ARCHITECTURE/HEAD`` names of the shipped weights, sorted."""
+    names = []
+    for path in sorted(Path(models_dir).glob("*.pt")):
+        names += [f"{path.stem}/{head}" for head in _heads_of(path)]
+    return names
+
+
+def resolve_model(name: str, models_dir: Path = MODELS_DIR) -> tuple[Path, str]:
+    """``(checkpoint path, head)`` of a model name (empty = :data:`DEFAULT_MODEL`), an
+    architecture alone (its checkpoint's own head) or a ``.pt`` path (``PATH[/HEAD]`` too)."""
+    name = name or DEFAULT_MODEL
+    stem, _, head = name.rpartition("/") if name.endswith(("/regression", "/nullspace")) \
+        else (name, "", "")
+    path = Path(stem) if stem.endswith(".pt") else Path(models_dir) / f"{stem}.pt"
+    if not path.is_file():
+        known = ", ".join(available_models(models_dir)) or "none shipped"
+        raise NetworkSolverError(f"{path}: no such network model '{name}' (available: {known})")
+    heads = _heads_of(path)
+    head = head or heads[-1]
+    if head not in heads:
+        raise NetworkSolverError(f"{path}: trained with heads {', '.join(heads)}, not '{head}'")
+    return path, head
+
+
+class NetworkSolver(RelativePoseSolver):
+    """Relative pose from the graph network.
+
+    model: a name for :func:`resolve_model`; graph_cfg: graph settings, default the ones the
+    checkpoint was trained with (a network should see graphs built as in its training);
+    device: ``cpu``, ``cuda``... (``auto`` picks CUDA where available); num_threads: torch CPU
+    threads (0 = leave torch's setting).
+    """
+
+    name = "network"
+
+    def __init__(self, model: str = "", graph_cfg=None, device: str = "cpu", num_threads: int = 0):
+        import torch
+
+        from epigraph_vo.network.checkpoint import load_network
+
+        if device == "auto":
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        if num_threads > 0:
+            torch.set_num_threads(num_threads)
+        path, self.head = resolve_model(model)
+        self.model, ckpt = load_network(path, device)
+        self.device, self.model_name = device, f"{Path(path).stem}/{self.head}"
+        self.graph_cfg = graph_cfg if graph_cfg is not None else _trained_graph(ckpt, path)
+
+    def solve(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
+        timing: dict = {}
+        try:
+            return self._solve(matches, np.asarray(K0, float), np.asarray(K1, float), timing)
+        except Exception as exc:  # the odometry loop must go on: report, never raise
+            log.debug("network solve failed", exc_info=True)
+            return PoseEstimate.failure(len(matches), f"network: {exc}", timing)
+
+    def _solve(self, matches, K0, K1, timing) -> PoseEstimate:
+        import torch
+
+        from epigraph_vo.graph import build_epipolar_graph
+        from epigraph_vo.network.pose import head_poses
+
+        if len(matches) < 8:
+            return PoseEstimate.failure(len(matches), "network: fewer than 8 matches", timing)
+        tic = time.perf_counter()
+        graph = build_epipolar_graph(matches.kpts0, matches.kpts1, K0, K1, self.graph_cfg,
+                                     conf=matches.conf, device=self.device)
+        timing["graph"] = _ms_since(tic)
+        tic = time.perf_counter()
+        with torch.inference_mode():
+            out = self.model(graph.data)
+        timing["network"] = _ms_since(tic)
+        tic = time.perf_counter()
+        pose = head_poses(out, graph.data, self.head)[0]
+        timing["pose"] = _ms_since(tic)
+        return self._estimate(pose, graph, len(matches), timing)
+
+    @staticmethod
+    def _estimate(pose, graph, n: int, timing: dict) -> PoseEstimate:
+        if not (np.isfinite(pose.R).all() and np.isfinite(pose.t).all()):
+            return PoseEstimate.failure(n, "network: non-finite pose", timing)
+        inliers = np.zeros(n, dtype=bool)
+        inliers[graph.data.kept.cpu().numpy()[pose.support]] = True
+        message = f"graph fallback: {graph.fallback}" if graph.fallback else ""
+        return PoseEstimate(R=pose.R, t=pose.t, inliers=inliers, scale=pose.scale,
+                            n_nodes=graph.n_nodes, timing_ms=timing, message=message)
+
+
+def _ms_since(tic: float) -> float:
+    return (time.perf_counter() - tic) * 1e3
+
+
+def _trained_graph(ckpt: dict, path):
+    """The GraphConfig a checkpoint was trained with (the defaults if it does not say)."""
+    from epigraph_vo.config import ConfigError, GraphConfig, from_dict
+
+    try:
+        return from_dict(ckpt.get("train", {}).get("graph", {}), GraphConfig())
+    except ConfigError as exc:
+        raise NetworkSolverError(f"{path}: {exc}") from None
+
+
+def make_network_solver(cfg) -> NetworkSolver:
+    """The network solver of a :class:`epigraph_vo.config.Config` (``solver.model``)."""
+    return NetworkSolver(model=cfg.solver.model, device=cfg.matcher.device)

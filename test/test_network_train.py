@@ -1,0 +1,88 @@
+"""A 2-step training run end to end: outputs, CSV log, best checkpoint, resume, CLI errors."""
+import csv
+
+import pytest
+import torch
+import yaml
+
+from epigraph_vo import config
+from epigraph_vo.cli import main
+from epigraph_vo.network.checkpoint import load_network, read_checkpoint
+from epigraph_vo.network.train import TrainError, train
+
+TINY = {
+    "epochs": 1, "batch_size": 4, "lr": 1.0e-3, "num_threads": 1,
+    "network": {"hidden": 16, "reweight_iterations": 1},
+    "data": {"pairs": 10, "val_fraction": 0.2, "sim": {"n_matches": 200}},
+}
+
+
+def write_tiny(tmp_path, **changes) -> str:
+    data = yaml.safe_load(yaml.safe_dump(TINY))
+    data.update(changes)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return str(path)
+
+
+def test_two_steps_write_a_loadable_best_checkpoint_and_a_log(tmp_path):
+    cfg = config.load_train(write_tiny(tmp_path))
+    out = tmp_path / "run"
+    metrics = train(cfg, out)
+    assert {p.name for p in out.iterdir()} == {"best.pt", "last.pt", "train_log.csv", "train.yaml"}
+    rows = list(csv.DictReader(open(out / "train_log.csv")))
+    assert len(rows) == 1 and rows[0]["epoch"] == "1"
+    for key in ("train_loss", "val_loss", "val_median_err_deg_regression",
+                "val_median_err_deg_nullspace", "val_success_nullspace"):
+        assert float(rows[0][key]) == pytest.approx(float(rows[0][key]))  # a number, not NaN
+    assert metrics["val_loss"] == pytest.approx(float(rows[0]["val_loss"]))
+    model, ckpt = load_network(out / "best.pt")
+    assert ckpt["architecture"] == "gcn3gat" and ckpt["train"]["data"]["pairs"] == 10
+    assert "10 simulated pairs" in ckpt["data"] and "8 train / 2 validation" in ckpt["data"]
+    assert ckpt["metrics"]["val_loss"] == pytest.approx(metrics["val_loss"])
+    assert "optimizer" not in ckpt  # the shipped form: weights and provenance only
+    # the steps changed the weights away from their seeded initialization
+    torch.manual_seed(cfg.seed)
+    from epigraph_vo.network.model import build_network
+    fresh = build_network(cfg.network).state_dict()
+    assert any(not torch.equal(fresh[k], v) for k, v in model.state_dict().items())
+    # the config used is saved beside the results and reloads to the same settings
+    assert config.load_train(out / "train.yaml") == cfg
+
+
+def test_resume_continues_from_the_last_epoch(tmp_path):
+    out = tmp_path / "run"
+    train(config.load_train(write_tiny(tmp_path)), out)
+    with pytest.raises(TrainError, match="holds an earlier run"):
+        train(config.load_train(write_tiny(tmp_path)), out)
+    train(config.load_train(write_tiny(tmp_path, epochs=2)), out, resume=True)
+    rows = list(csv.DictReader(open(out / "train_log.csv")))
+    assert [r["epoch"] for r in rows] == ["1", "2"]
+    assert read_checkpoint(out / "last.pt")["epoch"] == 1  # zero-based: the second epoch
+
+
+def test_cli_reports_user_errors_in_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("network:\n  architecture: gcn3gat\n  hiden: 8\n")
+    assert main(["train", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.yaml" in err and "network.hiden" in err and len(err.splitlines()) == 1
+    assert main(["train", "--out", str(tmp_path / "o"), "--resume"]) == 2
+    assert "--resume needs" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "o"), "--set", "lr"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err
+
+
+def test_committed_train_yaml_lists_every_key():
+    """config/train.yaml (the shipped models' settings) writes out every key of TrainConfig."""
+    from pathlib import Path
+    path = Path(__file__).parents[1] / "config" / "train.yaml"
+    config.load_train(path)  # valid: no unknown keys, right types
+    assert _leaves(yaml.safe_load(path.read_text())) == set(config.flatten(config.TrainConfig()))
+
+
+def _leaves(d, prefix=""):
+    out = set()
+    for k, v in d.items():
+        out |= _leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}"}
+    return out
