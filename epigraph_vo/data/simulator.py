@@ -56,6 +56,15 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * W + (1.0 - math.cos(angle)) * W @ W
 
 
+def _yaw_pitch_roll(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """``R_y(yaw) R_x(pitch) R_z(roll)`` ``[3, 3]`` in the optical frame (y down: yaw turns the car)."""
+    cy, sy, cp, sp, cr, sr = (math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch),
+                              math.cos(roll), math.sin(roll))
+    return np.array([[cy * cr + sy * sp * sr, -cy * sr + sy * sp * cr, sy * cp],
+                     [cp * sr, cp * cr, -sp],
+                     [-sy * cr + cy * sp * sr, sy * sr + cy * sp * cr, cy * cp]])
+
+
 def _unit(rng: np.random.Generator) -> np.ndarray:
     v = rng.normal(size=3)
     return v / np.linalg.norm(v)
@@ -90,16 +99,14 @@ class KittiMotion:
 
     def sample(self, rng: np.random.Generator, spacing: int | None = None) -> tuple[np.ndarray, int]:
         """``(T_rel [4, 4] metric, d)``."""
-        d = int(spacing if spacing is not None else rng.choice(np.asarray(self.spacings)))
+        d = int(spacing if spacing is not None else self.spacings[rng.integers(len(self.spacings))])
         if rng.random() < self.turn_prob:
-            yaw = rng.choice([-1.0, 1.0]) * rng.uniform(*self.yaw_rate_deg) * d
+            yaw = math.copysign(rng.uniform(*self.yaw_rate_deg) * d, rng.random() - 0.5)
         else:
             yaw = rng.normal(0.0, self.straight_yaw_deg) * math.sqrt(d)
         yaw = math.radians(float(np.clip(yaw, -self.max_yaw_deg, self.max_yaw_deg)))
         pitch, roll = np.radians(rng.normal(0.0, self.pitch_roll_deg, size=2))
-        # yaw about the camera's y (down) axis, pitch about x, roll about z
-        R = (_axis_angle(np.array([0.0, 1.0, 0.0]), yaw) @ _axis_angle(np.array([1.0, 0.0, 0.0]),
-             pitch) @ _axis_angle(np.array([0.0, 0.0, 1.0]), roll))
+        R = _yaw_pitch_roll(yaw, float(pitch), float(roll))
         s = rng.uniform(*self.forward_m) * d
         c = s * np.array([math.sin(yaw / 2), 0.0, math.cos(yaw / 2)])
         c += rng.normal(0.0, 0.02, size=3) * np.array([1.0, 1.0, 0.0]) * math.sqrt(d)  # sway, bumps
@@ -192,7 +199,7 @@ class OutlierModel:
     def kinds(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``[n]`` kind index into :data:`OUTLIER_KINDS`."""
         p = np.asarray(self.mix, dtype=float)
-        return rng.choice(len(OUTLIER_KINDS), size=n, p=p / p.sum())
+        return np.searchsorted(np.cumsum(p / p.sum())[:-1], rng.random(n), side="right")
 
     def near_miss(self, rng: np.random.Generator, px: np.ndarray) -> np.ndarray:
         """``px [M, 2]`` -> ``[M, 2]`` moved by ``near_miss_px`` in random directions."""
@@ -284,7 +291,8 @@ class CorrespondenceSimulator:
 
     def _setting(self, rng: np.random.Generator, name: str | None) -> Setting:
         if name is None:
-            return self.settings[rng.choice(len(self.settings), p=self.setting_p)]
+            i = np.searchsorted(np.cumsum(self.setting_p)[:-1], rng.random(), side="right")
+            return self.settings[int(i)]
         for s in self.settings:
             if s.name == name:
                 return s
