@@ -60,6 +60,7 @@ class GraphConfig:
     extra_features: bool = False  # append confidence and flow to the 6-D node features
     radius_max_neighbors: int = 32  # radius variant: cap on neighbours per node (bounds memory)
     e0_seed: int = 0  # ransac: seed of the minimal-sample draws (reproducible graphs)
+    e0_pool: int = 256  # ransac: draw minimal samples from this many most confident matches (0 = all)
 
 
 @dataclass

@@ -86,7 +86,7 @@ def build_epipolar_graph(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K
         raise EpipolarGraphError(f"an epipolar graph needs at least 8 matches, got {len(kpts0)}")
     x1, x2 = normalize_points(kpts0, K0), normalize_points(kpts1, K1)
     E0, sampson = initial_essential(x1, x2, conf, cfg.e0_method, cfg.e0_top, cfg.e0_iterations,
-                                    cfg.tau, cfg.e0_seed)
+                                    cfg.tau, cfg.e0_seed, cfg.e0_pool)
     kept, fallback = select_nodes(sampson, cfg.tau, cfg.min_nodes)
     x = node_features(x1[kept], x2[kept], None if conf is None else conf[kept],
                       cfg.extra_features, device)

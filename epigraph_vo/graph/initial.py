@@ -13,6 +13,7 @@ from epigraph_vo.geometry.epipolar import eight_point, hartley_normalization, sa
 
 E0_METHODS = ("eight_point", "ransac")
 SAMPLE = 8  # the eight-point minimal sample (linear, no polynomial solver needed)
+LO_STEPS = 4  # at most this many refits of the best hypothesis on its inliers
 
 
 class InitialEssentialError(EpigraphError):
@@ -63,20 +64,48 @@ def batched_sampson(E: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray
 
 
 def e0_ransac(x1: np.ndarray, x2: np.ndarray, tau: float, iterations: int,
-              rng: np.random.Generator) -> np.ndarray:
-    """The hypothesis with most matches of Sampson distance < ``tau``, refit on its inliers."""
-    hypotheses = _minimal_solutions(x1, x2, _samples(len(x1), max(1, iterations), rng))
-    inliers = batched_sampson(hypotheses, x1, x2) < tau
-    best = int(np.argmax(inliers.sum(1)))
-    if inliers[best].sum() < SAMPLE:
-        return hypotheses[best]
-    return eight_point(x1[inliers[best]], x2[inliers[best]])
+              rng: np.random.Generator, pool: np.ndarray | None = None) -> np.ndarray:
+    """The hypothesis with most matches of Sampson distance < ``tau``, then refit on its inliers
+    while that gains support (local optimization: a minimal sample is noisy, its inliers are not).
+
+    pool: indices the minimal samples are drawn from (default: all matches); support is always
+    counted over all matches.
+    """
+    pool = np.arange(len(x1)) if pool is None else pool
+    samples = pool[_samples(len(pool), max(1, iterations), rng)]
+    hypotheses = _minimal_solutions(x1, x2, samples)
+    support = batched_sampson(hypotheses, x1, x2) < tau
+    best = int(np.argmax(support.sum(1)))
+    E, inliers = hypotheses[best], support[best]
+    for _ in range(LO_STEPS):
+        if inliers.sum() < SAMPLE:
+            break
+        E_new = eight_point(x1[inliers], x2[inliers])
+        inliers_new = sampson_distance(E_new, x1, x2) < tau
+        if inliers_new.sum() < inliers.sum():
+            break
+        grew = inliers_new.sum() > inliers.sum()
+        E, inliers = E_new, inliers_new
+        if not grew:
+            break
+    return E
+
+
+def _pool(conf: np.ndarray | None, size: int) -> np.ndarray | None:
+    """The ``size`` most confident matches, where minimal samples are most likely all inliers."""
+    if conf is None or size <= 0 or size >= len(conf):
+        return None
+    return np.argsort(-np.asarray(conf), kind="stable")[:max(size, SAMPLE)]
 
 
 def initial_essential(x1: np.ndarray, x2: np.ndarray, conf: np.ndarray | None = None,
                       method: str = "ransac", top: int = 64, iterations: int = 64,
-                      tau: float = 1e-4, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """``(E0 [3, 3], sampson [N])``: the initial essential matrix and every match's distance to it."""
+                      tau: float = 1e-4, seed: int = 0,
+                      pool: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``(E0 [3, 3], sampson [N])``: the initial essential matrix and every match's distance to it.
+
+    ``pool`` (ransac): draw minimal samples from the ``pool`` most confident matches (0 = all).
+    """
     if method not in E0_METHODS:
         raise InitialEssentialError(f"unknown graph.e0_method '{method}' (known: {', '.join(E0_METHODS)})")
     if len(x1) < SAMPLE:
@@ -84,5 +113,5 @@ def initial_essential(x1: np.ndarray, x2: np.ndarray, conf: np.ndarray | None = 
     if method == "eight_point":
         E0 = e0_eight_point(x1, x2, conf, top)
     else:
-        E0 = e0_ransac(x1, x2, tau, iterations, np.random.default_rng(seed))
+        E0 = e0_ransac(x1, x2, tau, iterations, np.random.default_rng(seed), _pool(conf, pool))
     return E0, sampson_distance(E0, x1, x2)

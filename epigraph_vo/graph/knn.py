@@ -33,7 +33,8 @@ def brute_force_knn(points: torch.Tensor, k: int, queries: torch.Tensor | None =
     idx, dist = [], []
     for start in range(0, len(queries), rows):
         q = queries[start:start + rows]
-        d2 = torch.cdist(points[q], points).square_()
+        # no |a|^2 + |b|^2 - 2ab shortcut: it cancels catastrophically for close points
+        d2 = torch.cdist(points[q], points, compute_mode="donot_use_mm_for_euclid_dist").square_()
         d2[torch.arange(len(q), device=points.device), q] = float("inf")  # never its own neighbour
         d, i = torch.topk(d2, k, dim=1, largest=False, sorted=True)
         idx.append(i)

@@ -21,6 +21,11 @@ log = logging.getLogger(__name__)
 MIN_MATCHES = 5  # the five-point minimal problem
 
 
+def _distinct(px: np.ndarray) -> int:
+    """Distinct keypoints (to a thousandth of a pixel): copies add no constraint on E."""
+    return len(np.unique(np.round(px, 3), axis=0))
+
+
 def _mean_focal(K0: np.ndarray, K1: np.ndarray) -> float:
     return float(K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1]) / 4.0
 
@@ -62,6 +67,8 @@ class OpenCVEssentialSolver(RelativePoseSolver):
             return PoseEstimate.failure(n, f"{self.name}: {n} matches, need {MIN_MATCHES}")
         if not (np.isfinite(matches.kpts0).all() and np.isfinite(matches.kpts1).all()):
             return PoseEstimate.failure(n, f"{self.name}: non-finite keypoints")
+        if min(_distinct(matches.kpts0), _distinct(matches.kpts1)) < MIN_MATCHES:
+            return PoseEstimate.failure(n, f"{self.name}: degenerate matches (repeated keypoints)")
         p0, p1, K, thr = self._points(matches, K0, K1)
         E, mask = cv2.findEssentialMat(p0, p1, K, method=getattr(cv2, self.method_flag),
                                        prob=self.confidence, threshold=thr, maxIters=self.max_iters)

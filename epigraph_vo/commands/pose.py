@@ -1,0 +1,132 @@
+"""`epigraph-vo pose`: the relative pose of two images, or of a matches file.
+
+Prints ``T_rel`` (the pose of camera 2 in camera 1, ``CONVENTIONS.md``), its rotation ``q``
+``(w, x, y, z)`` and translation ``t`` (unit length unless the solver predicts a scale), the match
+and node counts and the milliseconds of each stage. With ``--json`` the last line of stdout is one
+JSON object with the keys ``T``, ``q``, ``t``, ``matches``, ``nodes``, ``inliers``, ``method`` and
+``timing_ms``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import time
+
+from epigraph_vo.errors import EpigraphError
+
+NAME = "pose"
+HELP = "relative pose of camera 2 in camera 1 from two images or from a matches .npz"
+MIN_MATCHES = 8
+
+log = logging.getLogger(__name__)
+
+
+class PoseError(EpigraphError):
+    """Bad input for `pose`: unreadable images, bad intrinsics, too few matches, no pose."""
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("images", nargs="*", metavar="IMG", help="image 1 and image 2")
+    parser.add_argument("--matches", metavar="FILE.npz",
+                        help="matches instead of images: kpts0, kpts1 [N, 2] px, optional conf [N]")
+    parser.add_argument("--intrinsics", nargs=4, type=float, required=True,
+                        metavar=("FX", "FY", "CX", "CY"), help="camera of image 1, px")
+    parser.add_argument("--intrinsics2", nargs=4, type=float, metavar=("FX", "FY", "CX", "CY"),
+                        help="camera of image 2, px (default: the same as image 1)")
+    parser.add_argument("--config", help="YAML config (plain or ROS parameter file)")
+    parser.add_argument("--matcher", help="matcher: sift | loftr | xfeat (default: matcher.name)")
+    parser.add_argument("--method", help="solver: ransac | magsac | network (default: solver.method)")
+    parser.add_argument("--model", help="network model ARCHITECTURE/HEAD (default: solver.model)")
+    parser.add_argument("--json", action="store_true", help="end stdout with one JSON line")
+
+
+def _config(args):
+    from epigraph_vo.config import load
+    overrides = {"matcher.name": args.matcher, "solver.method": args.method,
+                 "solver.model": args.model}
+    return load(args.config, {k: v for k, v in overrides.items() if v is not None})
+
+
+def _K(values, flag: str):
+    import numpy as np
+    fx, fy, cx, cy = values
+    if not (np.isfinite(values).all() and fx > 0 and fy > 0):
+        raise PoseError(f"{flag}: FX and FY must be positive and all four finite, got {values}")
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
+def _read_image(path: str):
+    import cv2
+    img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise PoseError(f"{path}: cannot read image")
+    return img
+
+
+def _matches(args, cfg, timing: dict):
+    """Matches from ``--matches`` or by matching the two images (timed ``load``, ``match``)."""
+    from epigraph_vo.matching import make_matcher
+    from epigraph_vo.matching.matches_file import load_matches
+    tic = time.perf_counter()
+    if args.matches:
+        if args.images:
+            raise PoseError("give either two images or --matches FILE.npz, not both")
+        matches = load_matches(args.matches)
+        timing["load"] = _ms_since(tic)
+        return matches
+    if len(args.images) != 2:
+        raise PoseError(f"expected two images (or --matches FILE.npz), got {len(args.images)}")
+    images = [_read_image(p) for p in args.images]
+    timing["load"] = _ms_since(tic)
+    matcher = make_matcher(cfg.matcher)
+    tic = time.perf_counter()
+    matches = matcher.match(*images)
+    timing["match"] = _ms_since(tic)
+    return matches
+
+
+def _ms_since(tic: float) -> float:
+    return (time.perf_counter() - tic) * 1e3
+
+
+def pose_report(estimate, n_matches: int, method: str, timing: dict) -> dict:
+    """The JSON-ready result: T (4x4 nested list), q (w, x, y, z), t, counts, timing_ms."""
+    from epigraph_vo.geometry import rot_to_quat
+    T = estimate.T_rel
+    return {"T": T.tolist(), "q": rot_to_quat(T[:3, :3]).tolist(), "t": T[:3, 3].tolist(),
+            "matches": int(n_matches), "nodes": int(estimate.n_nodes),
+            "inliers": int(estimate.inliers.sum()), "method": method,
+            "timing_ms": {k: round(float(v), 3) for k, v in timing.items()}}
+
+
+def _print_human(report: dict) -> None:
+    print("T_rel (pose of camera 2 in camera 1):")
+    for row in report["T"]:
+        print("  " + "  ".join(f"{v: .6f}" for v in row))
+    print("q (w, x, y, z): " + " ".join(f"{v:.6f}" for v in report["q"]))
+    print("t:              " + " ".join(f"{v:.6f}" for v in report["t"]))
+    print(f"method {report['method']}: {report['matches']} matches, {report['inliers']} inliers, "
+          f"{report['nodes']} graph nodes")
+    print("timing ms: " + ", ".join(f"{k} {v:.1f}" for k, v in report["timing_ms"].items()))
+
+
+def run(args) -> int:
+    from epigraph_vo.solvers import make_solver
+    cfg = _config(args)
+    K0 = _K(args.intrinsics, "--intrinsics")
+    K1 = K0 if args.intrinsics2 is None else _K(args.intrinsics2, "--intrinsics2")
+    timing: dict = {}
+    matches = _matches(args, cfg, timing)
+    if len(matches) < MIN_MATCHES:
+        raise PoseError(f"{len(matches)} matches, a relative pose needs at least {MIN_MATCHES}")
+    solver = make_solver(cfg)
+    estimate = solver.solve(matches, K0, K1)
+    if not estimate.ok:
+        raise PoseError(f"no pose from {len(matches)} matches: {estimate.message}")
+    timing.update(estimate.timing_ms)
+    timing["total"] = sum(timing.values())
+    report = pose_report(estimate, len(matches), cfg.solver.method, timing)
+    _print_human(report)
+    if args.json:
+        print(json.dumps(report))
+    return 0

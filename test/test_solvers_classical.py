@@ -1,0 +1,77 @@
+"""OpenCV RANSAC and MAGSAC++ behind the solver interface, on simulated matches with ground truth."""
+import numpy as np
+import pytest
+
+from epigraph_vo.config import Config, SimulatorConfig
+from epigraph_vo.data.simulator import make_simulator
+from epigraph_vo.geometry import rotation_angle_deg
+from epigraph_vo.matching import Matches
+from epigraph_vo.solvers import SolverError, make_solver, register_solver, solver_names
+from epigraph_vo.solvers.classical import MagsacSolver, RansacSolver
+
+
+@pytest.fixture(scope="module")
+def sample():
+    sim = make_simulator(SimulatorConfig(n_matches=800, outlier_min=0.4, outlier_max=0.4))
+    return sim.pair(seed=3, index=0)
+
+
+def errors_deg(est, s):
+    dre = rotation_angle_deg(est.R.T @ s.R)
+    dte = np.degrees(np.arccos(np.clip(est.t @ s.t_dir, -1.0, 1.0)))
+    return dre, dte
+
+
+def matches_of(s) -> Matches:
+    return Matches(s.kpts0, s.kpts1, s.conf)
+
+
+@pytest.mark.parametrize("method", ["ransac", "magsac"])
+def test_classical_solvers_recover_the_true_pose(sample, method):
+    est = make_solver(Config(), method).solve(matches_of(sample), sample.K0, sample.K1)
+    assert est.ok and est.n_nodes == 0 and est.scale is None
+    dre, dte = errors_deg(est, sample)
+    assert dre < 0.5 and dte < 3.0, (dre, dte)
+    assert abs(np.linalg.norm(est.t) - 1) < 1e-9
+    assert est.inliers.shape == (len(sample),)
+    assert (est.inliers & sample.inlier).sum() > 0.8 * est.inliers.sum()
+    assert est.timing_ms["solver"] > 0
+    # T_rel is the pose of camera 2 in camera 1
+    np.testing.assert_allclose(est.T_rel[:3, 3] / np.linalg.norm(est.T_rel[:3, 3]),
+                               sample.T_rel[:3, 3] / sample.scale, atol=0.06)
+
+
+def test_two_cameras_are_normalized_first(sample):
+    K1 = sample.K1.copy()
+    K1[:2] *= 0.5
+    m = Matches(sample.kpts0, sample.kpts1 * 0.5, sample.conf)
+    est = MagsacSolver(threshold_px=1.0).solve(m, sample.K0, K1)
+    dre, dte = errors_deg(est, sample)
+    assert est.ok and dre < 0.5 and dte < 3.0
+
+
+@pytest.mark.parametrize("solver", [RansacSolver(), MagsacSolver()], ids=["ransac", "magsac"])
+def test_degenerate_input_fails_without_raising(sample, solver):
+    few = matches_of(sample).subset(np.arange(4))
+    assert not solver.solve(few, sample.K0, sample.K1).ok
+    bad = matches_of(sample)
+    bad.kpts1[0, 0] = np.nan
+    est = solver.solve(bad, sample.K0, sample.K1)
+    assert not est.ok and "non-finite" in est.message
+    same = Matches(np.tile([[100.0, 50.0]], (20, 1)), np.tile([[101.0, 50.0]], (20, 1)), np.ones(20))
+    est = solver.solve(same, sample.K0, sample.K1)
+    assert not est.ok and est.inliers.shape == (20,) and "solver" in est.timing_ms
+
+
+def test_registry_knows_the_classical_and_network_names_and_takes_new_ones():
+    assert {"ransac", "magsac", "network"} <= set(solver_names())
+    with pytest.raises(SolverError, match="unknown solver.method 'lmeds'"):
+        make_solver(Config(), "lmeds")
+
+    @register_solver("ransac_strict")
+    def strict(cfg):
+        return RansacSolver(threshold_px=cfg.solver.ransac_threshold_px / 2)
+
+    solver = make_solver(Config(), "ransac_strict")
+    assert isinstance(solver, RansacSolver) and solver.threshold_px == 0.5
+    assert isinstance(make_solver(Config()), MagsacSolver)  # solver.method's default
