@@ -234,6 +234,60 @@ class Config:
     ba: BAConfig = field(default_factory=BAConfig)
 
 
+# -- evaluation suite (eval-sequence, match-stats, tsne) ---------------------------------------
+# Not part of Config (the node never evaluates): the root of a suite run's config_used.yaml is
+# SuiteConfig, which embeds the pipeline's Config, so `--config DIR/config_used.yaml` reruns it.
+
+
+@dataclass
+class TsneConfig:
+    """`epigraph-vo tsne`: which pairs feed the network and how t-SNE lays their embeddings out."""
+
+    spacing: float = 0.1  # s between the two images of each pair
+    max_pairs: int = 60  # pairs along the sequence, evenly spaced
+    nodes_per_pair: int = 64  # node embeddings kept per pair (seeded draw) before t-SNE
+    perplexity: float = 30.0  # t-SNE perplexity (lowered to fit when there are few points)
+    seed: int = 0  # node draw and t-SNE initialization
+    threads: int = 1  # OpenMP threads of t-SNE (more oversubscribe shared CPUs); 0 = sklearn's own
+
+
+@dataclass
+class SuiteConfig:
+    """One `epigraph-vo eval-sequence` run: what is compared, at which spacings, on what pipeline."""
+
+    spacings: list = field(default_factory=lambda: [0.1, 0.5, 1.0])  # s between used frames
+    models: list = field(default_factory=lambda: ["all"])  # network models; all = every shipped one
+    classical: list = field(default_factory=lambda: ["ransac", "magsac"])  # baselines beside them
+    ablation_variants: list = field(default_factory=lambda: ["knn", "soft", "mutual", "radius"])
+    ablation_spacing: float = 0.1  # s: spacing of the k-NN ablation and of the BA profile
+    ba_profile: bool = True  # also run with ba.enabled and report the BA timing
+    first_samples: int = 100  # DTE/DRE figure: pairs shown from the start of the sequence
+    max_frames: int = 0  # use only the first N frames of the sequence (0 = all)
+    match_stats_pairs: int = 50  # match statistics: pairs sampled per frame separation
+    tsne: TsneConfig = field(default_factory=TsneConfig)
+    pipeline: Config = field(default_factory=Config)
+
+
+def load_suite(path: str | os.PathLike | None, overrides: dict | None = None) -> SuiteConfig:
+    """Load a suite config, then apply dotted overrides.
+
+    A file whose top-level keys are all pipeline sections (``config/vo.yaml``, a replay's
+    ``config_used.yaml``, a ROS parameter file) is taken as ``pipeline``.
+    """
+    cfg = SuiteConfig()
+    if path:
+        p = Path(path)
+        data = _unwrap_ros(_read_yaml(p))
+        sections = {f.name for f in dataclasses.fields(Config)}
+        if data and set(data) <= sections:
+            data = {"pipeline": data}
+        try:
+            cfg = from_dict(data, cfg)
+        except ConfigError as exc:
+            raise ConfigError(f"{p}: {exc}") from None
+    return from_dict(overrides or {}, cfg)
+
+
 # ---------------------------------------------------------------------------------------------
 # Loading, merging, flattening
 
@@ -406,6 +460,7 @@ __all__ = [
     "RosConfig",
     "SimulatorConfig",
     "BAConfig",
+    "SuiteConfig", "TsneConfig", "load_suite",
     "load", "from_dict", "to_dict", "flatten", "unflatten", "save", "render_yaml",
     "field_types",
 ]

@@ -1,0 +1,70 @@
+"""Arguments shared by eval-sequence, match-stats and tsne: the sequence, spacings, the config.
+
+Not a command (the leading underscore keeps the dispatcher from listing it).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from epigraph_vo.errors import EpigraphError
+
+
+class SuiteArgumentError(EpigraphError):
+    """A --spacing or --models value that cannot be parsed."""
+
+
+def add_source(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--sequence", type=Path, metavar="DIR",
+                       help="KITTI-layout sequence folder ROOT/sequences/XX (poses in ROOT/poses/XX.txt)")
+    group.add_argument("--bag", type=Path, metavar="BAG", help="rosbag2 camera bag with ground_truth (kitti2bag)")
+
+
+def add_config(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", type=Path, metavar="FILE",
+                        help="suite config (a run's config_used.yaml reruns it) or a pipeline config")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                        help="suite config overrides, e.g. match_stats_pairs=20 pipeline.graph.k=8")
+    parser.add_argument("--spacing", metavar="S,S,...", help="frame spacings in seconds (suite.spacings)")
+    parser.add_argument("--matcher", metavar="NAME", help="matcher (pipeline.matcher.name)")
+    parser.add_argument("--max-frames", type=int, metavar="N", help="only the first N frames (suite.max_frames)")
+
+
+def parse_spacings(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SuiteArgumentError(f"--spacing: expected seconds separated by commas, got '{text}'") from None
+    if not values or min(values) <= 0:
+        raise SuiteArgumentError(f"--spacing: expected positive seconds, got '{text}'")
+    return values
+
+
+def suite_config(args: argparse.Namespace, extra: dict | None = None):
+    """The SuiteConfig of ``--config`` with ``--set`` and the dedicated flags applied on top."""
+    from epigraph_vo.commands.replay import parse_overrides
+    from epigraph_vo.config import load_suite
+
+    overrides = parse_overrides(args.set)
+    if args.spacing:
+        overrides["spacings"] = parse_spacings(args.spacing)
+    if args.matcher:
+        overrides["pipeline.matcher.name"] = args.matcher
+    if args.max_frames is not None:
+        overrides["max_frames"] = args.max_frames
+    overrides.update(extra or {})
+    return load_suite(args.config, overrides)
+
+
+def open_source(args: argparse.Namespace, cfg):
+    """``(frames, gt or None, name)``: a KITTI sequence or a bag, with its ground truth."""
+    if args.sequence is not None:
+        from epigraph_vo.data.kitti import KittiSequence
+
+        seq = KittiSequence(args.sequence)
+        return seq, (seq.stamps, seq.poses) if seq.poses is not None else None, str(args.sequence)
+    from epigraph_vo.commands.replay import load_sequence
+
+    frames, gt = load_sequence(str(args.bag), cfg.pipeline)
+    return frames, gt, str(args.bag)

@@ -1,0 +1,56 @@
+"""`epigraph-vo tsne`: t-SNE of one model's node and pooled embeddings along a sequence.
+
+Writes ``OUT/YYYYmmdd-HHMMSS/`` (and ``OUT/latest``): ``tsne.png``, ``embeddings.npz`` (the raw
+embeddings and their 2-D layouts) and ``config_used.yaml``.
+"""
+from __future__ import annotations
+
+import argparse
+
+from epigraph_vo.commands import _suite_args
+
+NAME = "tsne"
+HELP = "t-SNE of a network model's node embeddings (before pooling) and pooled embeddings (PNG)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    _suite_args.add_source(parser)
+    _suite_args.add_config(parser)
+    parser.add_argument("--model", default=None, metavar="NAME",
+                        help="ARCH/HEAD of a shipped model or a .pt checkpoint (default: pipeline.solver.model)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="results base: writes DIR/YYYYmmdd-HHMMSS and the DIR/latest link")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from epigraph_vo import config
+    from epigraph_vo.evaluation import embeddings
+    from epigraph_vo.evaluation.results import final_path_of, results_folder
+    from epigraph_vo.evaluation.spacing import offsets_for, rate_hz_of
+    from epigraph_vo.matching import make_matcher
+    from epigraph_vo.network.solver import NetworkSolver
+
+    extra = {"pipeline.solver.model": args.model} if args.model is not None else {}
+    cfg = _suite_args.suite_config(args, extra)
+    frames, gt, source = _suite_args.open_source(args, cfg)
+    t, pipe = cfg.tsne, cfg.pipeline
+    solver = NetworkSolver(model=pipe.solver.model, device=pipe.matcher.device)
+    offset = offsets_for([t.spacing], rate_hz_of(frames, None if gt is None else gt[0]))[0]
+    emb = embeddings.collect_embeddings(frames, gt, make_matcher(pipe.matcher), solver, offset,
+                                        t.max_pairs, t.nodes_per_pair, t.seed, cfg.max_frames,
+                                        progress=not args.no_progress)
+    nodes_2d = embeddings.tsne_2d(emb.nodes, t.perplexity, t.seed, t.threads)
+    pooled_2d = embeddings.tsne_2d(emb.pooled, t.perplexity, t.seed, t.threads)
+    with results_folder(args.out) as out:
+        config.save(cfg, out / "config_used.yaml")
+        np.savez(out / "embeddings.npz", nodes=emb.nodes, node_pair=emb.node_pair,
+                 node_consistent=emb.node_consistent, pooled=emb.pooled, pair_frames=emb.pair_frames,
+                 nodes_2d=nodes_2d, pooled_2d=pooled_2d)
+        embeddings.plot_tsne(emb, nodes_2d, pooled_2d, out / "tsne.png",
+                             f"{solver.model_name} on {source}, pairs {t.spacing:g} s apart")
+        final = final_path_of(out)
+    print(f"{len(emb.pooled)} pairs, {len(emb.nodes)} nodes; figure in {final / 'tsne.png'}")
+    return 0

@@ -1,0 +1,150 @@
+"""What the network sees (the paper's explainability ablation): t-SNE of its embeddings.
+
+Along a sequence, pairs ``(i, i + d)`` are matched, turned into epipolar graphs and passed through
+the network; a forward hook on its backbone keeps the node embeddings before pooling ``h [M, H]``
+and the pooled embedding ``g [1, H]`` of each pair. Nodes are coloured by whether their match is
+epipolar-consistent under the ground truth (Sampson < graph.tau), pooled embeddings by the
+position of the pair along the sequence.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.evaluation.match_stats import consistent_matches, gt_poses_at
+from epigraph_vo.evaluation.spacing import read_frames, sample_pairs
+from epigraph_vo.files import atomic_path
+from epigraph_vo.geometry import relative_pose
+
+log = logging.getLogger(__name__)
+
+MIN_POINTS = 5  # t-SNE needs a handful of points to mean anything
+
+
+class EmbeddingError(EpigraphError):
+    """Too few pairs or nodes to lay out."""
+
+
+@dataclass
+class Embeddings:
+    """nodes: ``[P*k, H]`` node embeddings (k drawn per pair); node_pair: ``[P*k]`` pair of each;
+    node_consistent: ``[P*k]`` bool (all False without ground truth); pooled: ``[P, H]``;
+    pair_frames: ``[P, 2]`` frame indices ``(i, i + d)``."""
+
+    nodes: np.ndarray
+    node_pair: np.ndarray
+    node_consistent: np.ndarray
+    pooled: np.ndarray
+    pair_frames: np.ndarray
+
+
+class _BackboneTap:
+    """A forward hook on ``model.backbone`` that keeps its ``(h, g)`` output."""
+
+    def __init__(self, model):
+        self.h = self.g = None
+        self._handle = model.backbone.register_forward_hook(self._keep)
+
+    def _keep(self, module, inputs, output) -> None:
+        self.h, self.g = output
+
+    def close(self) -> None:
+        self._handle.remove()
+
+
+def collect_embeddings(frames, gt: tuple | None, matcher, solver, offset: int, max_pairs: int,
+                       nodes_per_pair: int, seed: int = 0, limit: int = 0,
+                       progress: bool = True) -> Embeddings:
+    """Embeddings of up to ``max_pairs`` pairs ``offset`` frames apart.
+
+    solver: a :class:`~epigraph_vo.network.solver.NetworkSolver` (its model, graph settings and
+    device are used); gt: ``(stamps, T_w_c)`` or None.
+    """
+    n = min(len(frames), limit) if limit else len(frames)
+    pairs = sample_pairs(n, offset, max_pairs)
+    stamps, kept = read_frames(frames, {i for p in pairs for i in p}, limit)
+    poses = gt_poses_at(stamps, gt, "sequence") if gt is not None else None
+    rng = np.random.default_rng(seed)
+    tap = _BackboneTap(solver.model)
+    try:
+        rows = [_embed(kept[i], kept[j], (i, j), poses, matcher, solver, tap, nodes_per_pair, rng)
+                for i, j in _bar(pairs, progress)]
+    finally:
+        tap.close()
+    rows = [r for r in rows if r is not None]
+    if len(rows) < 2:
+        raise EmbeddingError(f"only {len(rows)} of {len(pairs)} pairs gave a graph (need 2)")
+    return Embeddings(*(np.concatenate([r[k] for r in rows]) for k in range(3)),
+                      np.stack([r[3] for r in rows]), np.array([r[4] for r in rows]))
+
+
+def _bar(pairs, progress: bool):
+    from tqdm import tqdm
+
+    return tqdm(pairs, desc="embeddings", unit="pair", disable=not progress)
+
+
+def _embed(a, b, ij, poses, matcher, solver, tap, k: int, rng):
+    """One pair: ``(nodes [k, H], pair id [k], consistent [k], pooled [H], (i, j))`` or None."""
+    import torch
+
+    from epigraph_vo.graph import build_epipolar_graph
+
+    matches = matcher.match_frames(ij[0], a.image, ij[1], b.image)
+    if len(matches) < 8:
+        log.info("pair %s: %d matches, skipped", ij, len(matches))
+        return None
+    graph = build_epipolar_graph(matches.kpts0, matches.kpts1, a.K, b.K, solver.graph_cfg,
+                                 conf=matches.conf, device=solver.device)
+    with torch.inference_mode():
+        solver.model(graph.data)
+    h, g = tap.h.cpu().numpy(), tap.g.cpu().numpy()[0]
+    pick = np.sort(rng.choice(len(h), size=min(k, len(h)), replace=False))
+    consistent = np.zeros(len(pick), dtype=bool)
+    if poses is not None:
+        node_matches = matches.subset(graph.data.kept.cpu().numpy()[pick])
+        T_rel = relative_pose(poses[ij[0]], poses[ij[1]])
+        consistent = consistent_matches(node_matches, a.K, b.K, T_rel, solver.graph_cfg.tau)
+    return h[pick], np.full(len(pick), ij[0]), consistent, g, ij
+
+
+def tsne_2d(points: np.ndarray, perplexity: float, seed: int, threads: int = 1) -> np.ndarray:
+    """``[N, H]`` -> ``[N, 2]`` with sklearn's TSNE; perplexity lowered below ``(N - 1) / 3``.
+
+    threads: OpenMP threads while it runs (0 = sklearn's default, which on shared, loaded CPUs
+    oversubscribes them badly: ten times slower on two busy cores).
+    """
+    from sklearn.manifold import TSNE
+    from threadpoolctl import threadpool_limits
+
+    if len(points) < MIN_POINTS:
+        raise EmbeddingError(f"{len(points)} points are too few for t-SNE (need {MIN_POINTS})")
+    perplexity = float(min(perplexity, (len(points) - 1) / 3.0))
+    tsne = TSNE(n_components=2, perplexity=perplexity, init="pca", random_state=seed)
+    with threadpool_limits(threads or None):
+        return tsne.fit_transform(np.asarray(points, dtype=np.float64))
+
+
+def plot_tsne(emb: Embeddings, nodes_2d: np.ndarray, pooled_2d: np.ndarray, path: Path,
+              title: str) -> None:
+    """Left: node embeddings (consistent vs not); right: pooled embeddings by frame index."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 5.5), layout="constrained")
+    left, right = fig.subplots(1, 2)
+    for flag, colour, label in ((False, "C3", "not epipolar-consistent"), (True, "C2", "consistent")):
+        sel = emb.node_consistent == flag
+        left.scatter(nodes_2d[sel, 0], nodes_2d[sel, 1], s=4, c=colour, alpha=0.6,
+                     label=f"{label} ({int(sel.sum())})")
+    left.set(title=f"node embeddings before pooling ({len(nodes_2d)} nodes)")
+    left.legend(loc="best", fontsize="small")
+    points = right.scatter(pooled_2d[:, 0], pooled_2d[:, 1], c=emb.pair_frames[:, 0], cmap="viridis", s=18)
+    fig.colorbar(points, ax=right, label="first frame of the pair")
+    right.set(title=f"pooled embeddings ({len(pooled_2d)} pairs)")
+    fig.suptitle(title)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")

@@ -1,0 +1,107 @@
+"""``report.md`` of an eval-sequence run: the paper's tables, from ``report.json``'s dict.
+
+Undefined figures (JSON null: a KITTI metric on a drive shorter than 100 m, a stage a solver does
+not have) print as ``n/a``.
+"""
+from __future__ import annotations
+
+ACCURACY = (  # (column, metrics key, format)
+    ("ATE [m]", "ate_rmse", ".3f"), ("APE t [m]", "ape_t_mean", ".3f"),
+    ("APE r [deg]", "ape_r_mean", ".2f"), ("DTE [deg]", "dte_mean", ".2f"),
+    ("DRE [deg]", "dre_mean", ".3f"), ("t_rel [%]", "kitti_t_rel", ".2f"),
+    ("r_rel [deg/100 m]", "kitti_r_rel", ".3f"),
+)
+RUNTIME = (  # (column, runtime_ms key)
+    ("preprocessing (matching + graph)", "preprocessing"), ("matching", "matching"),
+    ("graph", "graph"), ("network output", "network"), ("classical solver", "solver"),
+    ("total", "total"),
+)
+BA_STAGES = (("window", "window_ms"), ("residuals", "residual_ms"), ("Jacobians", "jacobian_ms"))
+
+
+def _fmt(value, fmt: str = ".2f") -> str:
+    return "n/a" if value is None else format(value, fmt)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _accuracy_rows(runs: list[dict], first: str = "label") -> list[list[str]]:
+    return [[str(r[first])] + [_fmt(r["metrics"][k], f) for _, k, f in ACCURACY] + [str(r["n_lost"])]
+            for r in runs]
+
+
+def accuracy_section(report: dict) -> str:
+    out = ["## Accuracy per solver and spacing", "",
+           f"Estimates Sim(3)-aligned to the ground truth; DTE/DRE over consecutive used frames; "
+           f"KITTI t_rel/r_rel over 100-800 m segments (n/a on shorter drives).", ""]
+    header = ["solver"] + [c for c, _, _ in ACCURACY] + ["lost"]
+    for sp in report["spacings"]:
+        runs = [r for r in report["runs"] if r["spacing_s"] == sp["spacing_s"]]
+        out += [f"### {sp['spacing_s']:g} s ({sp['offset']} frame{'s' if sp['offset'] > 1 else ''} apart)",
+                "", _table(header, _accuracy_rows(runs))]
+    return "\n".join(out)
+
+
+def runtime_section(report: dict) -> str:
+    header = ["solver", "spacing [s]"] + [c for c, _ in RUNTIME] + ["total / baseline"]
+    rows = []
+    for r in report["runs"]:
+        base = next((b for b in report["runs"] if b["spacing_s"] == r["spacing_s"]), r)
+        ratio = None
+        if r["runtime_ms"]["total"] and base["runtime_ms"]["total"]:
+            ratio = r["runtime_ms"]["total"] / base["runtime_ms"]["total"]
+        rows.append([r["label"], f"{r['spacing_s']:g}"] + [_fmt(r["runtime_ms"][k]) for _, k in RUNTIME]
+                    + [_fmt(ratio)])
+    baseline = report["runs"][0]["label"] if report["runs"] else "-"
+    return "\n".join(["## Runtime per frame [ms, mean over tracked frames]", "",
+                      f"Preprocessing is matching plus graph construction; the network output is the "
+                      f"forward pass plus the pose from its head; baseline: `{baseline}` at the same spacing.",
+                      "", _table(header, rows)])
+
+
+def ablation_section(ablation: dict) -> str:
+    out = ["## k-NN variant ablation (network)", ""]
+    if "skipped" in ablation:
+        return "\n".join(out + [f"Skipped: {ablation['skipped']}.", ""])
+    out += [f"Model `{ablation['model']}` at {ablation['spacing_s']:g} s; the variant changes how the "
+            f"graph's edges are built at inference only.", ""]
+    header = ["variant"] + [c for c, _, _ in ACCURACY] + ["lost", "graph [ms]", "network [ms]"]
+    rows = [row + [_fmt(r["runtime_ms"]["graph"]), _fmt(r["runtime_ms"]["network"])]
+            for row, r in zip(_accuracy_rows(ablation["rows"], "variant"), ablation["rows"])]
+    return "\n".join(out + [_table(header, rows)])
+
+
+def ba_section(ba: dict) -> str:
+    out = ["## Local bundle adjustment profile", ""]
+    if "skipped" in ba:
+        return "\n".join(out + [f"Skipped: {ba['skipped']}.", ""])
+    header = ["stage", "windows", "mean [ms]", "median [ms]", "p90 [ms]", "max [ms]"]
+    rows = [[name] + [str(ba["profile_ms"][k].get("n", 0))]
+            + [_fmt(ba["profile_ms"][k].get(s)) for s in ("mean", "median", "p90", "max")]
+            for name, k in BA_STAGES]
+    acc_header = ["run"] + [c for c, _, _ in ACCURACY] + ["lost"]
+    runs = [dict(ba["without_ba"], label="without BA"), dict(ba["with_ba"], label="with BA")]
+    return "\n".join(out + [f"`{ba['label']}` at {ba['spacing_s']:g} s.", "", _table(header, rows),
+                            _table(acc_header, _accuracy_rows(runs))])
+
+
+def match_stats_section(stats: dict) -> str:
+    from epigraph_vo.evaluation.match_stats import MatchStats, markdown_table
+
+    rows = [MatchStats(**r) for r in stats["rows"]]
+    return "\n".join(["## Matcher statistics", "", markdown_table(rows, stats["matcher"], stats["tau"])])
+
+
+def render_markdown(report: dict) -> str:
+    """The whole report: header, accuracy, runtime, ablation, BA, matcher statistics, figures."""
+    head = [f"# Evaluation of {report['source']}", "",
+            f"{report['n_frames']} frames at {report['rate_hz']:.2f} Hz, matcher `{report['matcher']}`, "
+            f"created {report['created']}. Each run's files are under `runs/`.", "", ""]
+    figures = ["## Figures", ""] + [f"![{p}]({p})" for p in report.get("plots", [])] + [""]
+    sections = [accuracy_section(report), runtime_section(report), ablation_section(report["ablation"]),
+                ba_section(report["ba"]), match_stats_section(report["match_stats"]), "\n".join(figures)]
+    return "\n".join(head) + "\n".join(sections)

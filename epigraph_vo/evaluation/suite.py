@@ -1,0 +1,262 @@
+"""The evaluation suite behind `epigraph-vo eval-sequence`: the paper's tables from one sequence.
+
+``EvaluationSuite.run()`` reads as its steps:
+
+1. the main table: every solver (classical baselines and each network model) at every spacing,
+   each an :class:`~epigraph_vo.odometry.pipeline.OdometryPipeline` run on every ``d``-th frame;
+2. the k-NN ablation: the first network model with each graph variant;
+3. the BA profile: one run with ``ba.enabled`` and the timing the pipeline reports for it;
+4. the matcher statistics (:mod:`epigraph_vo.evaluation.match_stats`);
+5. ``report.json``, ``report.md`` and the figures.
+
+Every run keeps its own folder under ``runs/`` (poses, config used, timing, metrics), so a table
+line can be traced to the files it came from. The core never imports rclpy.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from epigraph_vo.config import SuiteConfig
+from epigraph_vo.errors import EpigraphError
+from epigraph_vo.evaluation.spacing import StridedFrames, offsets_for, rate_hz_of
+
+log = logging.getLogger(__name__)
+
+ALIGN = "sim3"  # monocular: scale is unobservable, so estimates are Sim(3)-aligned before scoring
+METRIC_KEYS = ("ate_rmse", "ape_t_mean", "ape_r_mean", "dte_mean", "dre_mean", "kitti_t_rel",
+               "kitti_r_rel", "length_m", "n_poses")
+BA_STAGES = ("window_ms", "residual_ms", "jacobian_ms")
+
+
+class SuiteError(EpigraphError):
+    """A sequence or suite config that cannot be evaluated (no ground truth, no solver to run)."""
+
+
+@dataclass(frozen=True)
+class SolverSpec:
+    """One line of a table: ``method`` (ransac | magsac | network), the network ``model``, and
+    for the ablation the graph ``variant`` the network sees (empty = the one it was trained with)."""
+
+    method: str
+    model: str = ""
+    variant: str = ""
+
+    @property
+    def label(self) -> str:
+        name = self.method if self.method != "network" else f"network:{self.model or 'default'}"
+        return f"{name}[{self.variant}]" if self.variant else name
+
+    @property
+    def slug(self) -> str:
+        return "".join(c if c.isalnum() or c in "-_" else "_" for c in self.label)
+
+
+def network_models(names: list) -> list[str]:
+    """``["all"]`` -> every shipped model; other names pass through (a ``.pt`` path is a model)."""
+    if "all" not in names:
+        return [str(n) for n in names]
+    from epigraph_vo.network.solver import available_models
+
+    shipped = available_models()
+    if not shipped:
+        log.warning("no network models shipped in epigraph_vo/models: classical solvers only")
+    return shipped + [str(n) for n in names if n != "all"]
+
+
+def solver_specs(cfg: SuiteConfig) -> list[SolverSpec]:
+    """The main table's solvers: the classical baselines first, then every network model."""
+    specs = [SolverSpec(m) for m in cfg.classical] + [SolverSpec("network", m) for m in network_models(cfg.models)]
+    if not specs:
+        raise SuiteError("nothing to evaluate: suite.classical and suite.models are both empty")
+    return specs
+
+
+def runtime_ms(per_frame_ms: dict) -> dict:
+    """Mean milliseconds per tracked frame (one that was matched): preprocessing (matching +
+    graph), the network output (forward pass + pose), a classical solver, and the total."""
+    tracked = [i for i, v in enumerate(per_frame_ms.get("matching", [])) if v is not None]
+
+    def mean(*stages: str):
+        if not tracked or not any(s in per_frame_ms for s in stages):
+            return None
+        return float(np.mean([sum(per_frame_ms[s][i] or 0.0 for s in stages if s in per_frame_ms)
+                              for i in tracked]))
+
+    return {"preprocessing": mean("matching", "graph"), "matching": mean("matching"),
+            "graph": mean("graph"), "network": mean("network", "pose") if "network" in per_frame_ms else None,
+            "solver": mean("solver"), "total": mean("total"), "n_tracked": len(tracked)}
+
+
+def profile_ms(ba_timing: dict) -> dict:
+    """The BA table: count, mean, median, p90 and max of each stage's per-window milliseconds."""
+    from epigraph_vo.odometry.pipeline import summarize_ms
+
+    return {k: summarize_ms(ba_timing.get(k) or []) for k in BA_STAGES}
+
+
+class EvaluationSuite:
+    """Evaluate ``frames`` (iterable of Frame with ``len``) against ``gt`` = ``(stamps [M],
+    T_w_c [M, 4, 4])`` and write the report into ``out_dir`` (which must exist and be empty).
+
+    source: how the sequence was named (for the report).
+    """
+
+    def __init__(self, frames, gt: tuple | None, cfg: SuiteConfig, out_dir: str | Path,
+                 source: str = "", progress: bool = True):
+        if gt is None:
+            raise SuiteError(f"{source or 'sequence'}: no ground truth, nothing to score against")
+        self.frames, self.gt, self.cfg = frames, gt, cfg
+        self.out, self.source, self.progress = Path(out_dir), source, progress
+        self.rate_hz = rate_hz_of(frames, np.asarray(gt[0]))
+        self.offsets = dict(zip(cfg.spacings, offsets_for(cfg.spacings, self.rate_hz)))
+        self._runs: dict[tuple, dict] = {}
+        self._evaluations: dict[tuple, object] = {}
+        self._ba_timing: dict[tuple, dict | None] = {}
+
+    def run(self) -> dict:
+        specs = solver_specs(self.cfg)
+        report = {"source": self.source, "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+                  "rate_hz": self.rate_hz, "n_frames": len(self.frames), "align": ALIGN,
+                  "matcher": self.cfg.pipeline.matcher.name,
+                  "spacings": [{"spacing_s": s, "offset": d} for s, d in self.offsets.items()]}
+        report["runs"] = self._main_table(specs)
+        report["ablation"] = self._ablation(specs)
+        report["ba"] = self._ba_profile(specs)
+        report["match_stats"] = self._match_stats()
+        report["plots"] = self._plots(specs)
+        self._write(report)
+        return report
+
+    # -- steps ---------------------------------------------------------------------------------
+
+    def _main_table(self, specs: list[SolverSpec]) -> list[dict]:
+        from tqdm import tqdm
+
+        plan = [(spec, s) for s in self.cfg.spacings for spec in specs]
+        with tqdm(plan, desc="eval-sequence", unit="run", disable=not self.progress) as bar:
+            return [self._run(spec, s) for spec, s in bar]
+
+    def _ablation(self, specs: list[SolverSpec]) -> dict:
+        networks = [s for s in specs if s.method == "network"]
+        if not networks:
+            return {"skipped": "no network model to ablate (suite.models gave none)"}
+        if not self.cfg.ablation_variants:
+            return {"skipped": "suite.ablation_variants is empty"}
+        model, spacing = networks[0].model, self.cfg.ablation_spacing
+        rows = [self._run(SolverSpec("network", model, v), spacing) for v in self.cfg.ablation_variants]
+        return {"model": model, "spacing_s": spacing, "offset": self._offset(spacing), "rows": rows}
+
+    def _ba_profile(self, specs: list[SolverSpec]) -> dict:
+        if not self.cfg.ba_profile:
+            return {"skipped": "suite.ba_profile is false"}
+        spec = next((s for s in specs if s.method == "network"), specs[0])
+        spacing = self.cfg.ablation_spacing
+        with_ba = self._run(spec, spacing, ba=True)
+        ba_timing = self._ba_timing.get((spec, spacing, True))
+        if not ba_timing:
+            return {"skipped": "the pipeline reported no BA timing (timing.json has no 'ba')",
+                    "with_ba": with_ba}
+        without = self._run(spec, spacing)
+        return {"label": spec.label, "spacing_s": spacing, "offset": self._offset(spacing),
+                "profile_ms": profile_ms(ba_timing), "with_ba": with_ba, "without_ba": without}
+
+    def _match_stats(self) -> dict:
+        from epigraph_vo.evaluation.match_stats import match_statistics
+        from epigraph_vo.matching import make_matcher
+
+        pipeline = self.cfg.pipeline
+        rows = match_statistics(self.frames, self.gt, make_matcher(pipeline.matcher), self.cfg.spacings,
+                                self.rate_hz, pipeline.graph.tau, self.cfg.match_stats_pairs,
+                                self.cfg.max_frames, self.source, self.progress)
+        return {"matcher": pipeline.matcher.name, "tau": pipeline.graph.tau,
+                "rows": [r.to_dict() for r in rows]}
+
+    def _plots(self, specs: list[SolverSpec]) -> list[str]:
+        from epigraph_vo.evaluation import suite_plots
+
+        written = []
+        for spacing in self.cfg.spacings:
+            results = {s.label: self._evaluations[(s, spacing, False)] for s in specs}
+            tag = f"{spacing:g}s"
+            written += suite_plots.plot_spacing(results, self.out, tag, self.cfg.first_samples,
+                                                f"{self.source} at {spacing:g} s")
+        return [str(Path(p).relative_to(self.out)) for p in written]
+
+    def _write(self, report: dict) -> None:
+        from epigraph_vo.evaluation.report import render_markdown
+
+        (self.out / "report.json").write_text(json.dumps(report, indent=1, default=_json_default) + "\n")
+        (self.out / "report.md").write_text(render_markdown(report))
+
+    # -- one pipeline run ------------------------------------------------------------------------
+
+    def _offset(self, spacing: float) -> int:
+        return offsets_for([spacing], self.rate_hz)[0]
+
+    def _run(self, spec: SolverSpec, spacing: float, ba: bool = False) -> dict:
+        """The table row of ``spec`` at ``spacing`` (run once, then reused)."""
+        key = (spec, spacing, ba)
+        if key not in self._runs:
+            self._runs[key] = self._replay(spec, spacing, ba)
+        return dict(self._runs[key])
+
+    def _replay(self, spec: SolverSpec, spacing: float, ba: bool) -> dict:
+        from epigraph_vo.odometry.pipeline import OdometryPipeline
+        from epigraph_vo.odometry.visual_odometry import VisualOdometry
+
+        offset = self._offset(spacing)
+        cfg = self._pipeline_config(spec, ba)
+        name = f"runs/{spacing:g}s/{spec.slug}{'+ba' if ba else ''}"
+        frames = StridedFrames(self.frames, offset, self.cfg.max_frames)
+        vo = VisualOdometry(cfg, solver=_ablation_solver(spec, cfg))
+        result = OdometryPipeline(frames, cfg, self.out / name, gt=self.gt, vo=vo,
+                                  progress=self.progress).run()
+        evaluation = self._evaluate(result)
+        self._evaluations[(spec, spacing, ba)] = evaluation
+        self._ba_timing[(spec, spacing, ba)] = result.timing.get("ba")
+        return {"label": spec.label, "method": spec.method, "model": spec.model,
+                "variant": spec.variant, "spacing_s": spacing, "offset": offset, "ba": ba,
+                "dir": name, "n_frames": len(result.poses), "n_lost": int(result.n_lost),
+                "metrics": {k: evaluation.to_dict()[k] for k in METRIC_KEYS},
+                "runtime_ms": runtime_ms(result.timing.get("per_frame_ms", {}))}
+
+    def _pipeline_config(self, spec: SolverSpec, ba: bool):
+        base = self.cfg.pipeline
+        solver = dataclasses.replace(base.solver, method=spec.method, model=spec.model or base.solver.model)
+        graph = dataclasses.replace(base.graph, variant=spec.variant) if spec.variant else base.graph
+        return dataclasses.replace(base, solver=solver, graph=graph,
+                                   ba=dataclasses.replace(base.ba, enabled=ba))
+
+    def _evaluate(self, result):
+        from epigraph_vo.evaluation.match_stats import gt_poses_at
+        from epigraph_vo.evaluation.summary import evaluate
+
+        return evaluate(gt_poses_at(result.stamps, self.gt, self.source), result.poses, ALIGN)
+
+
+def _ablation_solver(spec: SolverSpec, cfg):
+    """The network with its graph variant replaced (None: the pipeline builds its own solver).
+
+    A network builds graphs as in its training unless told otherwise, so the ablation hands it
+    the trained graph settings with only ``variant`` changed.
+    """
+    if spec.method != "network" or not spec.variant:
+        return None
+    from epigraph_vo.network.solver import NetworkSolver
+
+    trained = NetworkSolver(model=spec.model, device=cfg.matcher.device).graph_cfg
+    return NetworkSolver(model=spec.model, graph_cfg=dataclasses.replace(trained, variant=spec.variant),
+                         device=cfg.matcher.device)
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serializable: {type(value).__name__}")
