@@ -131,11 +131,19 @@ def _ms_since(tic: float) -> float:
 
 
 def _trained_graph(ckpt: dict, path):
-    """The GraphConfig a checkpoint was trained with (the defaults if it does not say)."""
+    """The GraphConfig a checkpoint was trained with; keys this version lacks are dropped with a
+    warning (an older checkpoint stays usable), missing ones take today's defaults."""
+    import dataclasses
+
     from epigraph_vo.config import ConfigError, GraphConfig, from_dict
 
+    stored = dict(ckpt.get("train", {}).get("graph", {}))
+    known = {f.name for f in dataclasses.fields(GraphConfig)}
+    if set(stored) - known:
+        log.warning("%s: ignoring graph settings unknown here: %s", path,
+                    ", ".join(sorted(set(stored) - known)))
     try:
-        return from_dict(ckpt.get("train", {}).get("graph", {}), GraphConfig())
+        return from_dict({k: v for k, v in stored.items() if k in known}, GraphConfig())
     except ConfigError as exc:
         raise NetworkSolverError(f"{path}: {exc}") from None
 

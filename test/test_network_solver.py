@@ -1,0 +1,71 @@
+"""NetworkSolver behind the solver interface: model names, timings, inliers, and no exceptions."""
+import numpy as np
+import pytest
+import torch
+
+from epigraph_vo import config
+from epigraph_vo.config import NetworkConfig, SimulatorConfig
+from epigraph_vo.data.simulator import make_simulator
+from epigraph_vo.matching.base import Matches
+from epigraph_vo.network.checkpoint import save_checkpoint
+from epigraph_vo.network.model import build_network
+from epigraph_vo.network.solver import (NetworkSolver, NetworkSolverError, available_models,
+                                        resolve_model)
+from epigraph_vo.solvers import make_solver
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return make_simulator(SimulatorConfig(n_matches=300)).pair(1234, 0, outlier_ratio=0.3)
+
+
+def untrained(tmp_path, head="nullspace", graph=None):
+    cfg = NetworkConfig(hidden=16, head=head, reweight_iterations=1)
+    path = tmp_path / f"tiny_{head}.pt"
+    train = {"graph": graph or {"tau": 1.0}}
+    save_checkpoint(path, build_network(cfg), cfg, train=train)
+    return path
+
+
+def test_solve_gives_a_pose_with_timings_and_inliers(tmp_path, pair):
+    solver = NetworkSolver(model=f"{untrained(tmp_path)}/nullspace")
+    assert solver.graph_cfg.tau == 1.0  # the checkpoint's own graph settings
+    est = solver.solve(pair.matches, pair.K0, pair.K1)
+    assert est.ok, est.message
+    np.testing.assert_allclose(est.R @ est.R.T, np.eye(3), atol=1e-9)
+    assert np.linalg.norm(est.t) == pytest.approx(1.0)
+    assert est.scale is not None and est.scale > 0
+    assert est.inliers.shape == (len(pair),) and est.inliers.sum() >= 8
+    assert est.n_nodes == len(pair)  # tau = 1 keeps every match
+    assert set(est.timing_ms) == {"graph", "network", "pose"}
+    regression = NetworkSolver(model=f"{untrained(tmp_path)}/regression")
+    assert regression.solve(pair.matches, pair.K0, pair.K1).inliers.all()
+
+
+def test_bad_input_is_a_failure_not_an_exception(tmp_path, pair):
+    solver = NetworkSolver(model=str(untrained(tmp_path)))
+    few = pair.matches.subset(np.arange(5))
+    assert not solver.solve(few, pair.K0, pair.K1).ok
+    bad = Matches(pair.kpts0.copy(), pair.kpts1.copy(), pair.conf)
+    bad.kpts1[3] = np.nan
+    est = solver.solve(bad, pair.K0, pair.K1)
+    assert not est.ok and "network" in est.message and est.inliers.shape == (len(pair),)
+    assert not solver.solve(pair.matches, np.zeros((3, 3)), pair.K1).ok
+
+
+def test_model_names_resolve_or_say_what_exists(tmp_path):
+    path = untrained(tmp_path, head="regression")
+    assert resolve_model(str(path)) == (path, "regression")
+    with pytest.raises(NetworkSolverError, match="trained with heads regression, not 'nullspace'"):
+        resolve_model(f"{path}/nullspace")
+    with pytest.raises(NetworkSolverError, match=r"no such network model 'nope/nullspace' \(available: "):
+        resolve_model("nope/nullspace")
+    assert available_models(tmp_path) == ["tiny_regression/regression"]
+
+
+def test_the_registry_builds_it_from_the_config(tmp_path):
+    cfg = config.from_dict({"solver": {"method": "network", "model": str(untrained(tmp_path))}})
+    solver = make_solver(cfg)
+    assert isinstance(solver, NetworkSolver) and solver.head == "nullspace"
