@@ -60,3 +60,9 @@ def test_bad_selections_are_one_line_errors(capsys):
     assert "--outliers" in capsys.readouterr().err
     with pytest.raises(BenchmarkError):
         select_solvers(Config(), " , ")
+
+
+def test_all_means_the_baselines_then_every_shipped_model():
+    from epigraph_vo.evaluation.pair_benchmark import network_models
+    names = list(select_solvers(Config(), "all"))
+    assert names == ["ransac", "magsac", *network_models()]

@@ -114,12 +114,17 @@ def run_benchmark(solvers: Mapping[str, object], groups: Mapping[str, Iterable[P
     """Every solver on every pair of every group (e.g. one group per outlier ratio).
 
     Returns one row per (group, solver): ``{"group": ..., "method": ..., **summarize(...)}``.
-    ``progress(1)`` is called after each pair (all solvers done on it).
+    ``progress(1)`` is called after each pair (all solvers done on it). Each solver first solves
+    the very first pair once untimed, so one-off set-up (torch, OpenCV) is not billed to a pair.
     """
-    rows = []
+    rows, warm = [], False
     for group, samples in groups.items():
         acc = {name: ([], [], []) for name in solvers}
         for sample in samples:
+            if not warm:
+                for solver in solvers.values():
+                    solver.solve(sample.matches, sample.K0, sample.K1)
+                warm = True
             for name, solver in solvers.items():
                 est, ms = solve_timed(solver, sample)
                 dre, dte = pose_errors(sample, est)
