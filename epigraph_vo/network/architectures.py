@@ -60,9 +60,9 @@ class GAT2GCN(Backbone):
 
     def forward(self, x, edge_index, edge_weight, batch, num_graphs):
         h = self.gat(self.encoder(x), edge_index, edge_weight)
-        ei, nw = normalized_adjacency(edge_index, edge_weight, len(x))
+        adj = normalized_adjacency(edge_index, edge_weight, len(x))
         for layer in self.gcn:
-            h = layer(h, ei, nw)
+            h = layer(h, adj)
         return h, global_mean_pool(h, batch, num_graphs)
 
 
@@ -75,9 +75,9 @@ class GCN3GAT(Backbone):
 
     def forward(self, x, edge_index, edge_weight, batch, num_graphs):
         h = self.encoder(x)
-        ei, nw = normalized_adjacency(edge_index, edge_weight, len(x))
+        adj = normalized_adjacency(edge_index, edge_weight, len(x))
         for layer in self.gcn:
-            h = layer(h, ei, nw)
+            h = layer(h, adj)
         h = self.gat(h, edge_index, edge_weight)
         return h, global_mean_pool(h, batch, num_graphs)
 
@@ -108,11 +108,10 @@ class CrossGraph(Backbone):
 
     def forward(self, x, edge_index, edge_weight, batch, num_graphs):
         h = self.encoder(x)
-        ei, nw = normalized_adjacency(edge_index, edge_weight, len(x))
+        adj = normalized_adjacency(edge_index, edge_weight, len(x))
         for layer in self.gcn:
-            h = layer(h, ei, nw)
+            h = layer(h, adj)
         h = self.cross(h, self.context(h, batch, num_graphs), batch)
         refined = self.edges(h, edge_index, edge_weight)
-        ei, nw = normalized_adjacency(edge_index, refined, len(x))
-        h = self.refine(h, ei, nw)
+        h = self.refine(h, normalized_adjacency(edge_index, refined, len(x)))
         return h, global_mean_pool(h, batch, num_graphs)

@@ -41,21 +41,42 @@ class NodeEncoder(nn.Module):
 
 
 def normalized_adjacency(edge_index: torch.Tensor, edge_weight: torch.Tensor | None,
-                         num_nodes: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """GCN's symmetric normalization ``D^-1/2 (A + I) D^-1/2``, computed once for all GCN layers."""
-    return gcn_norm(edge_index, edge_weight, num_nodes, add_self_loops=True)
+                         num_nodes: int):
+    """GCN's symmetric normalization ``D^-1/2 (A + I) D^-1/2``, computed once for all GCN layers.
+
+    Returns ``(edge_index, weight)`` while gradients flow; without gradients (inference) a sparse
+    CSR matrix ``[M, M]`` (row = receiving node) instead, whose product is ~3x faster on the CPU.
+    """
+    edge_index, weight = gcn_norm(edge_index, edge_weight, num_nodes, add_self_loops=True)
+    if torch.is_grad_enabled():
+        return edge_index, weight
+    return _csr(edge_index, weight, num_nodes)
+
+
+def _csr(edge_index: torch.Tensor, weight: torch.Tensor, n: int) -> torch.Tensor:
+    import warnings
+
+    row, col = edge_index[1], edge_index[0]  # messages flow source (0) -> target (1)
+    order = torch.argsort(row * n + col)
+    crow = torch.zeros(n + 1, dtype=torch.long, device=row.device)
+    crow[1:] = torch.cumsum(torch.bincount(row, minlength=n), 0)
+    with warnings.catch_warnings():  # "sparse CSR support is in beta": we use only spmm
+        warnings.simplefilter("ignore", UserWarning)
+        return torch.sparse_csr_tensor(crow, col[order], weight[order], (n, n))
 
 
 class GCNBlock(nn.Module):
-    """Residual GCN layer on a pre-normalized adjacency: ``h + ReLU(LN(GCN(h)))``."""
+    """Residual GCN layer on a pre-normalized adjacency: ``h + ReLU(LN(GCN(h)))``;
+    ``adj`` is what :func:`normalized_adjacency` returns."""
 
     def __init__(self, hidden: int):
         super().__init__()
         self.conv = GCNConv(hidden, hidden, normalize=False)
         self.norm = nn.LayerNorm(hidden)
 
-    def forward(self, h, edge_index, norm_weight):
-        return h + torch.relu(self.norm(self.conv(h, edge_index, norm_weight)))
+    def forward(self, h, adj):
+        x = self.conv(h, *adj) if isinstance(adj, tuple) else self.conv(h, adj)
+        return h + torch.relu(self.norm(x))
 
 
 class GATBlock(nn.Module):
