@@ -1,0 +1,142 @@
+"""eval-sequence, match-stats and tsne end to end on a rendered 12-frame street drive."""
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from epigraph_vo.cli import main
+from epigraph_vo.config import ConfigError, load_suite
+
+PNG = b"\x89PNG\r\n\x1a\n"
+FAST = ["--set", "pipeline.matcher.sift_features=800", "ba_profile=false", "match_stats_pairs=4",
+        "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory):
+    root = tmp_path_factory.mktemp("street") / "kitti"
+    assert main(["render", "--out", str(root), "--frames", "12", "--seed", "1"]) == 0
+    return root / "sequences" / "00"
+
+
+@pytest.fixture(scope="module")
+def suite_run(sequence, tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval")
+    args = ["eval-sequence", "--sequence", str(sequence), "--spacing", "0.1,0.2", "--models", "none",
+            "--out", str(out), *FAST]
+    assert main(args) == 0
+    return out / "latest"
+
+
+def _report(run):
+    return json.loads((run / "report.json").read_text())
+
+
+def test_report_has_every_solver_at_every_spacing(suite_run):
+    report = _report(suite_run)
+    assert report["spacings"] == [{"spacing_s": 0.1, "offset": 1}, {"spacing_s": 0.2, "offset": 2}]
+    rows = {(r["label"], r["spacing_s"]): r for r in report["runs"]}
+    assert set(rows) == {(s, d) for s in ("ransac", "magsac") for d in (0.1, 0.2)}
+    for (label, spacing), row in rows.items():
+        assert row["n_frames"] == (12 if spacing == 0.1 else 6)  # every d-th frame
+        assert set(row["metrics"]) >= {"ate_rmse", "ape_t_mean", "dte_mean", "dre_mean",
+                                       "kitti_t_rel", "kitti_r_rel"}
+        assert row["metrics"]["kitti_t_rel"] is None  # 11 m is shorter than KITTI's 100 m segments
+        assert row["runtime_ms"]["preprocessing"] <= row["runtime_ms"]["total"]
+        assert row["runtime_ms"]["network"] is None and row["runtime_ms"]["solver"] > 0
+        # the drive is recovered: position error a small share of its length after Sim(3)
+        assert row["metrics"]["ate_rmse"] < 0.1 * row["metrics"]["length_m"]
+        assert (suite_run / row["dir"] / "trajectory.kitti").read_text().count("\n") == row["n_frames"]
+
+
+def test_sections_without_a_network_or_ba_say_why(suite_run):
+    report = _report(suite_run)
+    assert "network model" in report["ablation"]["skipped"]
+    assert "ba_profile" in report["ba"]["skipped"]
+    md = (suite_run / "report.md").read_text()
+    for heading in ("## Accuracy per solver and spacing", "### 0.1 s (1 frame apart)",
+                    "### 0.2 s (2 frames apart)", "## Runtime per frame", "## k-NN variant ablation",
+                    "## Local bundle adjustment profile", "## Matcher statistics"):
+        assert heading in md
+    accuracy, runtime = md.split("## Runtime per frame")[0], md.split("## Runtime per frame")[1]
+    assert accuracy.count("| ransac |") == 2 and accuracy.count("| magsac |") == 2  # one per spacing
+    assert runtime.count("| ransac | 0.") == 2 and runtime.count("| magsac | 0.") == 2
+
+
+def test_matcher_statistics_count_consistent_matches(suite_run):
+    rows = _report(suite_run)["match_stats"]["rows"]
+    assert [(r["spacing_s"], r["offset"], r["n_pairs"]) for r in rows] == [(0.1, 1, 4), (0.2, 2, 4)]
+    for r in rows:
+        assert 0 < r["consistent_mean"] <= r["matches_mean"]
+        assert r["ratio"] > 0.5  # rendered texture and SIFT: most matches are right
+
+
+def test_plots_for_each_spacing(suite_run):
+    plots = _report(suite_run)["plots"]
+    assert sorted(plots) == sorted(f"{kind}_{s}.png" for kind in ("trajectories", "error_distance", "dte_dre")
+                                   for s in ("0.1s", "0.2s"))
+    for name in plots:
+        assert (suite_run / name).read_bytes()[:8] == PNG
+
+
+def test_saved_config_reruns_the_same_suite(suite_run, sequence, tmp_path, capsys):
+    cfg = load_suite(suite_run / "config_used.yaml")
+    assert cfg.spacings == [0.1, 0.2] and cfg.models == [] and cfg.pipeline.matcher.sift_features == 800
+    assert main(["match-stats", "--sequence", str(sequence), "--config", str(suite_run / "config_used.yaml"),
+                 "--out", str(tmp_path), "--no-progress"]) == 0
+    again = json.loads((tmp_path / "latest" / "match_stats.json").read_text())
+    assert again["rows"] == _report(suite_run)["match_stats"]["rows"]  # same pairs, same counts
+    assert "| 0.2 | 2 | 4 |" in capsys.readouterr().out
+
+
+def test_a_pipeline_config_file_is_the_pipeline_section(tmp_path):
+    path = tmp_path / "vo.yaml"
+    path.write_text("graph:\n  k: 8\nsolver:\n  method: ransac\n")
+    cfg = load_suite(path)
+    assert cfg.pipeline.graph.k == 8 and cfg.pipeline.solver.method == "ransac"
+    path.write_text("spacings: [0.5]\npipeline:\n  graph:\n    kk: 1\n")
+    with pytest.raises(ConfigError, match=r"vo\.yaml: unknown config key 'pipeline\.graph\.kk'"):
+        load_suite(path)
+
+
+def test_match_stats_over_all_pairs(sequence, capsys):
+    assert main(["match-stats", "--sequence", str(sequence), "--spacing", "0.5", "--max-pairs", "0",
+                 "--no-progress", "--set", "pipeline.matcher.sift_features=800"]) == 0
+    assert "| 0.5 | 5 | 7 |" in capsys.readouterr().out  # 12 frames: pairs (0, 5) .. (6, 11)
+
+
+def test_tsne_of_a_random_tiny_model(sequence, tmp_path):
+    import torch
+
+    from epigraph_vo.config import NetworkConfig
+    from epigraph_vo.network.checkpoint import save_checkpoint
+    from epigraph_vo.network.model import build_network
+
+    torch.manual_seed(0)
+    net = NetworkConfig(hidden=16, gat_heads=2)
+    save_checkpoint(tmp_path / "tiny.pt", build_network(net), net)
+    out = tmp_path / "tsne"
+    assert main(["tsne", "--sequence", str(sequence), "--model", str(tmp_path / "tiny.pt"),
+                 "--out", str(out), "--no-progress", "--set", "tsne.max_pairs=6",
+                 "tsne.nodes_per_pair=16", "pipeline.matcher.sift_features=800"]) == 0
+    assert (out / "latest" / "tsne.png").read_bytes()[:8] == PNG
+    emb = np.load(out / "latest" / "embeddings.npz")
+    assert emb["pooled"].shape == (6, 16) and emb["pooled_2d"].shape == (6, 2)
+    assert emb["nodes"].shape == (6 * 16, 16) and emb["nodes_2d"].shape == (6 * 16, 2)
+    assert emb["node_consistent"].any()  # most graph nodes agree with the true E
+
+
+def test_no_ground_truth_is_one_line_and_exit_2(sequence, tmp_path, capsys):
+    bare = tmp_path / "sequences" / "00"
+    shutil.copytree(sequence, bare)  # no ROOT/poses/00.txt beside it
+    assert main(["eval-sequence", "--sequence", str(bare), "--models", "none", "--out",
+                 str(tmp_path / "out"), *FAST]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(bare) in err and "ground truth" in err
+    assert not (tmp_path / "out" / "latest").exists()
+
+
+def test_bad_spacing_is_one_line_and_exit_2(sequence, tmp_path, capsys):
+    assert main(["match-stats", "--sequence", str(sequence), "--spacing", "0.1,fast"]) == 2
+    assert "--spacing" in capsys.readouterr().err
