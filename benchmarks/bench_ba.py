@@ -6,7 +6,8 @@ recall ``--recall``, ``--outliers`` wrong matches), and its pose is chained from
 previous pose with a noisy relative pose, as the odometry pipeline does. After each keyframe the
 window of the last ``--window`` keyframes is bundle-adjusted. Printed per window (median, p90):
 the BA time, one residual evaluation (``graph.error``) and one linearization (``graph.linearize``)
-in ms; the landmarks and observations per window; the keyframe-position RMSE with and without BA;
+in ms, and the window's CPU time (the fairer figure on a shared machine); the landmarks and
+observations per window; the keyframe-position RMSE with and without BA;
 and, as a machine-independent yardstick, the BA time over one OpenCV USAC_MAGSAC essential-matrix
 solve on a keyframe pair of the same run.
 
@@ -34,7 +35,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--pairs", type=int, default=2, help="matched keyframes before each")
     p.add_argument("--rot-noise", type=float, default=0.2, help="relative-pose rotation noise, deg")
     p.add_argument("--trans-noise", type=float, default=0.05, help="translation noise / step")
-    p.add_argument("--max-landmarks", type=int, default=None, help="override ba.max_landmarks")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a ba config key, e.g. --set max_landmarks=800")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default="", help="also write the per-window figures here")
     return p.parse_args(argv)
@@ -53,22 +55,31 @@ def magsac_ms(scene, rng) -> float:
     return float(np.median(times))
 
 
+def ba_config(args):
+    """The ``ba`` section with ``--window`` and the ``--set`` overrides applied."""
+    import yaml
+
+    from epigraph_vo.config import from_dict
+
+    overrides = {"enabled": True, "window": args.window}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key.strip()] = yaml.safe_load(value)
+    return from_dict({"ba": overrides}).ba
+
+
 def run(args) -> dict:
     from tqdm import tqdm
 
     from epigraph_vo.ba import BAProfile, make_bundle_adjuster
     from epigraph_vo.ba.synthetic import noisy_relative, street_scene
-    from epigraph_vo.config import BAConfig
 
     rng = np.random.default_rng(args.seed)
     length = args.keyframes * args.spacing
     scene = street_scene(args.keyframes, args.spacing, int(args.density * (length + 40.0)),
                          args.noise, seed=args.seed)
-    cfg = BAConfig(enabled=True, window=args.window)
-    if args.max_landmarks is not None:
-        cfg.max_landmarks = args.max_landmarks
-    ba = make_bundle_adjuster(cfg)
-    profile, obs = BAProfile(), []
+    ba = make_bundle_adjuster(ba_config(args))
+    profile, obs, cpu_ms = BAProfile(), [], []
     chained = [scene.poses[0]]  # the same odometry without BA
     final = {}
     for f in tqdm(range(args.keyframes), desc="BA windows", unit="kf"):
@@ -82,16 +93,34 @@ def run(args) -> dict:
         for d in range(1, args.pairs + 1):
             if f - d >= 0 and f - d in ba.keyframes:
                 ba.add_matches(f - d, f, *scene.matches(f - d, f, args.outliers, args.recall, rng))
+        cpu = time.process_time()
         result = ba.optimize()
+        if result.ok:
+            cpu_ms.append((time.process_time() - cpu) * 1e3)
         profile.add(result)
         obs.append(result.n_observations)
         final.update(result.poses)
-    truth = scene.poses[:, :3, 3]
-    rmse = lambda P: float(np.sqrt(np.mean(np.sum((P - truth) ** 2, axis=1))))  # noqa: E731
-    refined = np.stack([final.get(f, chained[f])[:3, 3] for f in range(args.keyframes)])
-    return {"profile": profile, "observations": obs, "rmse_ba": rmse(refined),
-            "rmse_odometry": rmse(np.stack([T[:3, 3] for T in chained])),
+    refined = np.stack([final.get(f, chained[f]) for f in range(args.keyframes)])
+    return {"profile": profile, "observations": obs, "cpu_ms": cpu_ms,
+            "errors_ba": trajectory_errors(refined, scene.poses),
+            "errors_odometry": trajectory_errors(np.stack(chained), scene.poses),
             "magsac_ms": magsac_ms(scene, rng)}
+
+
+def trajectory_errors(poses: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Position RMSE (m), rotation RMSE (deg) and mean per-step translation error (m)."""
+    from epigraph_vo.geometry.rotation import rotation_angle_deg
+    from epigraph_vo.geometry.se3 import invert
+
+    position = np.sqrt(np.mean(np.sum((poses[:, :3, 3] - truth[:, :3, 3]) ** 2, axis=1)))
+    rotation = np.sqrt(np.mean(rotation_angle_deg(np.einsum(
+        "nji,njk->nik", truth[:, :3, :3], poses[:, :3, :3])) ** 2))
+    def steps(T):  # each step's translation in the frame of the camera it starts from
+        return np.einsum("nij,nj->ni", invert(T[:-1])[:, :3, :3], np.diff(T[:, :3, 3], axis=0))
+
+    per_step = np.mean(np.linalg.norm(steps(poses) - steps(truth), axis=1))
+    return {"position_rmse_m": float(position), "rotation_rmse_deg": float(rotation),
+            "step_error_m": float(per_step)}
 
 
 def report(args, out: dict) -> None:
@@ -104,10 +133,13 @@ def report(args, out: dict) -> None:
     print("|---|---|---|")
     for name in ("window_ms", "residual_ms", "jacobian_ms"):
         print(f"| {name} | {summary[name]['median']:.1f} | {summary[name]['p90']:.1f} |")
+    cpu = np.asarray(out["cpu_ms"])
+    print(f"| window CPU time (process) | {np.median(cpu):.1f} | {np.percentile(cpu, 90):.1f} |")
     print(f"USAC_MAGSAC essential matrix on one pair: {out['magsac_ms']:.1f} ms; "
           f"BA window / MAGSAC = {summary['window_ms']['median'] / out['magsac_ms']:.1f}x")
-    print(f"keyframe position RMSE: odometry {out['rmse_odometry']:.3f} m, "
-          f"with BA {out['rmse_ba']:.3f} m")
+    for name in ("position_rmse_m", "rotation_rmse_deg", "step_error_m"):
+        print(f"keyframe {name}: odometry {out['errors_odometry'][name]:.4f}, "
+              f"with BA {out['errors_ba'][name]:.4f}")
 
 
 def main(argv=None) -> int:

@@ -44,8 +44,7 @@
       window: 10  # keyframes per window; the oldest kept one is held by a strong prior
       pixel_sigma: 1.0  # 1-sigma keypoint noise, px
       huber_k: 2.0  # Huber threshold on the reprojection error, px
-      robust_iterations: 3  # LM iterations before outliers are rejected (as ORB-SLAM does)
-      max_iterations: 5  # LM iterations of the solve after the rejection (warm-started)
+      max_iterations: 2  # LM iterations per window (each keyframe gets ~2W over its windows)
       relative_error_tol: 0.001  # LM stops when the error falls by less than this share
       relative_pose_sigma: 1.0  # scale on the sigmas of the relative-pose factors
       default_rot_sigma_deg: 0.5  # relative poses given without a covariance: rotation
@@ -55,6 +54,6 @@
       min_parallax_deg: 1.0  # a landmark's two most distant rays must differ by this
       reproj_outlier_px: 3.0  # observations beyond this after a solve are rejected
       gate_px: 30.0  # ... and beyond this under the initial values, before it (gross ones)
-      resolve_after_rejection: true  # solve once more without the rejected observations
+      resolve_after_rejection: false  # re-solve without them at once (else: next window)
       max_landmarks: 1500  # cap per window, longest tracks first (bounds the solve time)
       track_cell_px: 1.0  # keypoint identity: pixel cell size for chaining tracks

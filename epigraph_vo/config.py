@@ -225,6 +225,29 @@ def render_train_yaml(cfg: Any, indent: str = "") -> str:
 
 
 @dataclass
+class BAConfig:
+    """Sliding-window bundle adjustment over the last keyframes (epigraph_vo.ba)."""
+
+    enabled: bool = False  # refine keyframe poses with local BA (pipeline and node)
+    window: int = 10  # keyframes per window; the oldest kept one is held by a strong prior
+    pixel_sigma: float = 1.0  # 1-sigma keypoint noise, px
+    huber_k: float = 2.0  # Huber threshold on the reprojection error, px
+    max_iterations: int = 2  # LM iterations per window (each keyframe gets ~2W over its windows)
+    relative_error_tol: float = 1.0e-3  # LM stops when the error falls by less than this share
+    relative_pose_sigma: float = 1.0  # scale on the sigmas of the relative-pose factors
+    default_rot_sigma_deg: float = 0.5  # relative poses given without a covariance: rotation
+    default_trans_sigma_rel: float = 0.1  # ... and translation, as a fraction of the step length
+    anchor_sigma: float = 1.0e-6  # prior on the oldest kept pose, m and rad (effectively fixed)
+    min_landmarks: int = 3  # fewer triangulated landmarks skip the window
+    min_parallax_deg: float = 1.0  # a landmark's two most distant rays must differ by this
+    reproj_outlier_px: float = 3.0  # observations beyond this after a solve are rejected
+    gate_px: float = 30.0  # ... and beyond this under the initial values, before it (gross ones)
+    resolve_after_rejection: bool = False  # re-solve without them at once (else: next window)
+    max_landmarks: int = 1500  # cap per window, longest tracks first (bounds the solve time)
+    track_cell_px: float = 1.0  # keypoint identity: pixel cell size for chaining tracks
+
+
+@dataclass
 class Config:
     matcher: MatcherConfig = field(default_factory=MatcherConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)

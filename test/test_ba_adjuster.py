@@ -35,11 +35,21 @@ def _errors(poses: dict, truth: np.ndarray) -> tuple[float, float]:
     return t_err / length, r_err
 
 
+def _rms_errors(poses: np.ndarray, truth: np.ndarray) -> tuple[float, float, float]:
+    """RMS rotation error (deg), RMS per-step translation error (m), RMS position error (m)."""
+    rot = rotation_angle_deg(np.einsum("nji,njk->nik", truth[:, :3, :3], poses[:, :3, :3]))
+    step = lambda T: np.einsum("nij,nj->ni", invert(T[:-1])[:, :3, :3],  # noqa: E731
+                               np.diff(T[:, :3, 3], axis=0))
+    step_err = np.linalg.norm(step(poses) - step(truth), axis=1)
+    pos_err = np.linalg.norm(poses[:, :3, 3] - truth[:, :3, 3], axis=1)
+    return tuple(float(np.sqrt(np.mean(e ** 2))) for e in (rot, step_err, pos_err))
+
+
 def test_ba_recovers_perturbed_poses_from_noiseless_observations():
     scene = street_scene(n_keyframes=8, n_points=400, noise_px=0.0, seed=1)
     start = perturb_poses(scene.poses, rot_deg=0.3, trans_m=0.05, rng=np.random.default_rng(2))
     assert _errors(dict(enumerate(start)), scene.poses)[1] > 3e-3  # really perturbed
-    ba = LocalBundleAdjuster(window=8, max_iterations=10)
+    ba = LocalBundleAdjuster(window=8, max_iterations=10)  # one window, far from the solution
     _feed(ba, scene, start)
     result = ba.optimize()
     assert result.ok, result.skipped
@@ -74,16 +84,16 @@ def test_sliding_window_improves_noisy_odometry():
         refined.update(result.poses)
     assert profile.n_skipped == 0 and len(profile.window_ms) == n - 1
     assert sum(profile.as_dict()["n_landmarks"]) > 0
-    truth = scene.poses[:, :3, 3]
-    rmse = lambda P: np.sqrt(np.mean(np.sum((P - truth) ** 2, axis=1)))  # noqa: E731
-    before = rmse(np.stack([T[:3, 3] for T in chained]))
-    after = rmse(np.stack([refined[f][:3, 3] for f in range(n)]))
-    assert after < 0.7 * before
+    before = _rms_errors(np.stack(chained), scene.poses)
+    after = _rms_errors(np.stack([refined[f] for f in range(n)]), scene.poses)
+    # rotations and per-step translations are observable; the scale only through the factors
+    assert after[0] < 0.2 * before[0] and after[1] < 0.5 * before[1] and after[2] < before[2]
     summary = profile.summary()
     assert summary["window_ms"]["median"] <= summary["window_ms"]["p90"]
 
 
-def test_outlier_observations_are_rejected_and_remembered():
+@pytest.mark.parametrize("resolve", [False, True])
+def test_outlier_observations_are_rejected_and_remembered(resolve):
     scene = street_scene(n_keyframes=6, n_points=400, noise_px=0.0, seed=6)
     rng = np.random.default_rng(7)
     # a tenth of the keypoints of keyframes 1-5 sit 8 px off (bad detections): consistent
@@ -91,15 +101,20 @@ def test_outlier_observations_are_rejected_and_remembered():
     bad = rng.random(scene.pixels.shape[:2]) < 0.1
     bad[0] = False
     scene.pixels[bad] += rng.choice([-1.0, 1.0], (int(bad.sum()), 2)) * 8.0
-    ba = LocalBundleAdjuster(window=6)
+    ba = LocalBundleAdjuster(window=6, resolve_after_rejection=resolve)
     _feed(ba, scene, scene.poses)
     result = ba.optimize()
     n_bad = int((bad & np.isfinite(scene.pixels[..., 0])).sum())
     assert result.ok and result.n_rejected > 0.5 * n_bad
-    t_rel, r_err = _errors(result.poses, scene.poses)
-    assert t_rel < 1e-3 and r_err < 1e-3
-    again = ba.optimize()  # rejected keypoints stay out of later windows
+    if resolve:  # solved again at once without them
+        assert max(_errors(result.poses, scene.poses)) < 1e-3
+        return
+    # rejected keypoints stay out of the next window, which starts from this solution
+    again = ba.optimize()
     assert again.ok and again.n_rejected < 0.1 * result.n_rejected
+    t_rel, r_err = _errors(again.poses, scene.poses)
+    assert t_rel < 1e-3 and r_err < 1e-3
+    assert _errors(result.poses, scene.poses)[0] > t_rel  # the outliers did pull at first
 
 
 def test_window_without_parallax_is_skipped_with_a_log_line(caplog):

@@ -15,7 +15,7 @@ def make_bundle_adjuster(cfg) -> LocalBundleAdjuster:
     """A :class:`LocalBundleAdjuster` from the config's ``ba`` section (a ``BAConfig``)."""
     return LocalBundleAdjuster(
         window=cfg.window, pixel_sigma=cfg.pixel_sigma, huber_k=cfg.huber_k,
-        robust_iterations=cfg.robust_iterations, max_iterations=cfg.max_iterations,
+        max_iterations=cfg.max_iterations,
         relative_error_tol=cfg.relative_error_tol,
         relative_pose_sigma=cfg.relative_pose_sigma,
         default_rot_sigma_deg=cfg.default_rot_sigma_deg,

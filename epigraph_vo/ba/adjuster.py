@@ -10,9 +10,11 @@ per new keyframe. Each window:
    observations more than ``gate_px`` off under these initial values are dropped (gross outliers);
 3. solves Huber projection factors + relative-pose factors (they hold the monocular scale) + a
    strong prior on the oldest kept keyframe (it is effectively fixed: this is how the window
-   slides, no marginalization) with Levenberg-Marquardt for ``robust_iterations``;
-4. rejects observations beyond ``reproj_outlier_px``, remembers them for later windows, and solves
-   once more without them for up to ``max_iterations``.
+   slides, no marginalization) with ``max_iterations`` of Levenberg-Marquardt: few, since each
+   keyframe is solved again in the next W - 1 windows, each starting where the last one stopped;
+4. rejects observations beyond ``reproj_outlier_px`` and keeps them out of later windows. The
+   next window starts from this solution without them, which amortizes the re-solve that
+   ``resolve_after_rejection`` would otherwise run at once.
 
 Degenerate windows (too few keyframes or landmarks, no parallax, a gtsam failure) are skipped
 with a log line and the poses left as they were; :meth:`optimize` never raises on geometry.
@@ -45,18 +47,17 @@ class LocalBundleAdjuster:
     """
 
     def __init__(self, window: int = 10, pixel_sigma: float = 1.0, huber_k: float = 2.0,
-                 robust_iterations: int = 3, max_iterations: int = 5,
+                 max_iterations: int = 2,
                  relative_error_tol: float = 1e-3,
                  relative_pose_sigma: float = 1.0, default_rot_sigma_deg: float = 0.5,
                  default_trans_sigma_rel: float = 0.1, anchor_sigma: float = 1e-6,
                  min_landmarks: int = 3, min_parallax_deg: float = 1.0,
                  reproj_outlier_px: float = 3.0, gate_px: float = 30.0,
-                 resolve_after_rejection: bool = True,
+                 resolve_after_rejection: bool = False,
                  max_landmarks: int = 1500, track_cell_px: float = 1.0):
         self.window = max(2, int(window))
         self.pixel_sigma = float(pixel_sigma)
         self.huber_k = float(huber_k)
-        self.robust_iterations = max(1, int(robust_iterations))
         self.max_iterations = int(max_iterations)
         self.relative_error_tol = float(relative_error_tol)
         self.relative_pose_sigma = float(relative_pose_sigma)
@@ -155,18 +156,15 @@ class LocalBundleAdjuster:
                               f"{self.gate_px:g} px of the initial poses"), None, None
         relative = self._relative_factors(ids)
         try:
-            # robust stage: a few Huber iterations, enough to tell outliers apart (as ORB-SLAM)
-            graph, values, T, points, iterations, initial = self._solve(
-                tracks, points, T, K, relative, self.robust_iterations)
+            graph, values, T, points, iterations, initial = self._solve(tracks, points, T, K,
+                                                                        relative)
             tracks, points = self._reject(tracks, points, T, K, ids)
             n_rejected = n_total - len(tracks)
             if tracks.n_tracks < self.min_landmarks:
                 return self._skip(f"fewer than {self.min_landmarks} landmarks after outlier "
                                   f"rejection ({tracks.n_tracks})"), None, None
-            unfinished = iterations >= self.robust_iterations
-            if (n_rejected and self.resolve_after_rejection) or unfinished:
-                graph, values, T, points, more, _ = self._solve(tracks, points, T, K, relative,
-                                                                self.max_iterations)
+            if n_rejected and self.resolve_after_rejection:
+                graph, values, T, points, more, _ = self._solve(tracks, points, T, K, relative)
                 iterations += more
         except RuntimeError as exc:  # gtsam's IndeterminantLinearSystem, cheirality, ...
             return self._skip(f"gtsam: {str(exc).strip().splitlines()[0]}"), None, None
@@ -206,13 +204,13 @@ class LocalBundleAdjuster:
         return np.where(use[:, None], recalled, points)
 
     def _solve(self, tracks: Tracks, points: np.ndarray, T: np.ndarray, K: np.ndarray,
-               relative: list[RelativePoseFactor], max_iterations: int):
+               relative: list[RelativePoseFactor]):
         fixed = self._fixed_views(tracks, relative, len(T))
         graph, values = build_graph(tracks, points, T, K, relative, fixed, self.pixel_sigma,
                                     self.huber_k, self.anchor_sigma)
         initial = float(graph.error(values))
-        values, iterations = solve(graph, values, max_iterations, self.relative_error_tol)
-        T, points = extract(values, len(T), tracks.n_tracks)
+        values, iterations = solve(graph, values, self.max_iterations, self.relative_error_tol)
+        T, points = extract(values)
         return graph, values, T, points, iterations, initial
 
     def _gate(self, tracks: Tracks, points: np.ndarray, T: np.ndarray,

@@ -78,11 +78,18 @@ def solve(graph, values, max_iterations: int, relative_error_tol: float):
     return result, int(optimizer.iterations())
 
 
-def extract(values, n_views: int, n_points: int) -> tuple[np.ndarray, np.ndarray]:
-    """``([n_views, 4, 4] T_w_c, [n_points, 3] world points)`` from solved values."""
-    poses = np.stack([values.atPose3(pose_key(v)).matrix() for v in range(n_views)])
-    points = (np.stack([values.atPoint3(j) for j in range(n_points)]) if n_points
-              else np.zeros((0, 3)))
+def extract(values) -> tuple[np.ndarray, np.ndarray]:
+    """``([V, 4, 4] T_w_c, [n, 3] world points)`` from solved values.
+
+    gtsam's batch extractors return rows in key order: landmarks ``0..n-1``, then the views.
+    """
+    import gtsam
+
+    rows = gtsam.utilities.extractPose3(values).reshape(-1, 4, 3)
+    poses = np.tile(np.eye(4), (len(rows), 1, 1))
+    poses[:, :3, :3] = rows[:, :3, :]
+    poses[:, :3, 3] = rows[:, 3, :]
+    points = gtsam.utilities.extractPoint3(values).reshape(-1, 3)
     return poses, points
 
 
