@@ -22,5 +22,9 @@ test: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m epigraph_vo.ros.demo
 
+# Regenerates every figure of docs/BENCHMARKS.md on rendered data (long); logs in out/bench/latest.
+bench: $(STAMP)
+	bash benchmarks/run_all.sh out/bench
+
 clean:
 	rm -rf $(VENV) build install log out *.egg-info
