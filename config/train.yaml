@@ -38,6 +38,7 @@ graph:
   extra_features: false  # append confidence and flow to the 6-D node features
   radius_max_neighbors: 32  # radius variant: cap on neighbours per node (bounds memory)
   e0_seed: 0  # ransac: seed of the minimal-sample draws (reproducible graphs)
+  e0_pool: 256  # ransac: draw minimal samples from this many most confident matches (0 = all)
 data:
   pairs: 1500  # simulated pairs (train + validation); 0 = cached pairs only
   seed: 11  # simulator stream; training seeds stay < 1000, bench-pairs uses others

@@ -78,7 +78,9 @@ def test_committed_train_yaml_lists_every_key():
     from pathlib import Path
     path = Path(__file__).parents[1] / "config" / "train.yaml"
     config.load_train(path)  # valid: no unknown keys, right types
-    assert _leaves(yaml.safe_load(path.read_text())) == set(config.flatten(config.TrainConfig()))
+    assert _leaves(yaml.safe_load(path.read_text())) == set(config.flatten(config.TrainConfig())), (
+        "config/train.yaml is stale: run .venv/bin/python -c 'from epigraph_vo.network.train import "
+        "refresh_train_yaml; refresh_train_yaml(\"config/train.yaml\")'")
 
 
 def _leaves(d, prefix=""):

@@ -76,7 +76,7 @@ def setup_context(device: str) -> Context:
 
 
 def make_loaders(cfg, ctx: Context):
-    """Train and validation loaders over the pair graphs, sharded across processes under DDP."""
+    """Train and validation loaders over the pair graphs; training is sharded under DDP."""
     from torch.utils.data.distributed import DistributedSampler
     from torch_geometric.loader import DataLoader
 
@@ -87,12 +87,12 @@ def make_loaders(cfg, ctx: Context):
         raise TrainError(f"need at least 2 training pairs, got {len(pairs)} ({description})")
     graphs = GraphDataset(pairs, cfg.graph, cfg.data.inlier_tau)
     train_set, val_set = split(graphs, cfg.data.val_fraction, cfg.seed)
-    samplers = [DistributedSampler(s, num_replicas=ctx.world, rank=ctx.rank, shuffle=shuffle,
-                                   seed=cfg.seed) if ctx.world > 1 else None
-                for s, shuffle in ((train_set, True), (val_set, False))]
-    train = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=samplers[0] is None,
-                       sampler=samplers[0], generator=torch.Generator().manual_seed(cfg.seed))
-    val = DataLoader(val_set, batch_size=cfg.batch_size, shuffle=False, sampler=samplers[1])
+    sampler = DistributedSampler(train_set, num_replicas=ctx.world, rank=ctx.rank, shuffle=True,
+                                 seed=cfg.seed) if ctx.world > 1 else None
+    train = DataLoader(train_set, batch_size=cfg.batch_size, shuffle=sampler is None,
+                       sampler=sampler, generator=torch.Generator().manual_seed(cfg.seed))
+    # every rank validates on the whole split: exact figures, no padded duplicates to merge
+    val = DataLoader(val_set, batch_size=cfg.batch_size, shuffle=False)
     return train, val, f"{description}; split {len(train_set)} train / {len(val_set)} validation"
 
 
@@ -145,33 +145,24 @@ def _pose_errors(out, batch, head: str) -> list[float]:
 
 
 @torch.no_grad()
-def validate(model, loss_fn, loader, ctx: Context, heads: tuple[str, ...]) -> dict:
-    """Mean validation loss and, per head, the median max(DRE, DTE) and the success rate."""
+def validate(model, loss_fn, loader, device, heads: tuple[str, ...]) -> dict:
+    """Mean validation loss and, per head, the median max(DRE, DTE) and the success rate.
+
+    ``model`` is the plain module (not the DDP wrapper): validation needs no synchronization.
+    """
     model.eval()
     losses, errors = [], {h: [] for h in heads}
     for batch in loader:
-        batch = batch.to(ctx.device)
+        batch = batch.to(device)
         (loss, _), out = _step_loss(model, loss_fn, batch)
         losses.append((float(loss) * batch.num_graphs, batch.num_graphs))
         for h in heads:
             errors[h] += _pose_errors(out, batch, h)
-    losses, errors = _gather((losses, errors), ctx)
     metrics = {"val_loss": sum(s for s, _ in losses) / max(sum(n for _, n in losses), 1)}
     for h, errs in errors.items():
         metrics[f"val_median_err_deg_{h}"] = float(np.median(errs)) if errs else float("nan")
         metrics[f"val_success_{h}"] = float(np.mean(np.array(errs) < SUCCESS_DEG)) if errs else 0.0
     return metrics
-
-
-def _gather(local, ctx: Context):
-    """Merge per-process (losses, errors) from all ranks (every rank gets the merged result)."""
-    if ctx.world == 1:
-        return local
-    parts = [None] * ctx.world
-    torch.distributed.all_gather_object(parts, local)
-    losses = [x for p in parts for x in p[0]]
-    errors = {h: [e for p in parts for e in p[1][h]] for h in local[1]}
-    return losses, errors
 
 
 # ---------------------------------------------------------------------------------------------
@@ -246,7 +237,7 @@ def _run(cfg, out: Path, resume: bool, ctx: Context) -> dict:
             train_loader.sampler.set_epoch(epoch)
         train_loss = train_epoch(net, loss_fn, optimizer, train_loader, ctx, cfg.grad_clip,
                                  desc=f"epoch {epoch + 1}/{cfg.epochs}")
-        metrics = validate(net, loss_fn, val_loader, ctx, heads)
+        metrics = validate(model, loss_fn, val_loader, ctx.device, heads)
         seconds = _all_max(time.perf_counter() - tic, ctx)
         row = {"epoch": epoch + 1, "train_loss": _all_mean(train_loss, ctx), **metrics,
                "seconds": round(seconds, 2)}
@@ -309,3 +300,17 @@ def _best_from_log(rows: list[dict]) -> dict:
     if not rows:
         return {}
     return min(rows, key=lambda r: float(r["val_loss"]))
+
+
+def refresh_train_yaml(path: str | os.PathLike) -> None:
+    """Rewrite a training YAML with every key of today's TrainConfig, keeping its values and its
+    leading comment lines (run it when a config section gains a key)."""
+    from epigraph_vo.config import load_train, render_train_yaml
+
+    path = Path(path)
+    lines = []
+    for line in path.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line)
+    atomic_write_text(path, "\n".join(lines + [render_train_yaml(load_train(path))]).rstrip("\n") + "\n")
