@@ -144,16 +144,15 @@ class StreetScene:
     # Repeated structure (windows) repeats along the street (z) and between floors (y).
     repeat_axes = (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
 
-    def depths(self, rng: np.random.Generator, rays: np.ndarray) -> np.ndarray:
-        """``rays [M, 3]`` (``K^-1 [u, v, 1]``, z = 1) -> depths ``[M]`` in metres along z."""
+    def depths(self, rng: np.random.Generator, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Rays ``(x, y, 1)`` (``K^-1 [u, v, 1]``), ``x, y [M]`` -> depths ``[M]``, metres along z."""
         dmin, dmax = self.depth_m
-        x, y = rays[:, 0], rays[:, 1]
         wl, wr = rng.uniform(*self.half_width_m, size=2)
         with np.errstate(divide="ignore"):  # rays parallel to a plane never reach it: inf
             road = np.where(y > 0, self.camera_height_m, np.inf) / np.abs(y)
             facade = np.where(x > 0, wr, wl) / np.abs(x)
-        z = np.minimum(np.minimum(road, facade), rng.uniform(0.5 * dmax, dmax, size=len(rays)))
-        clutter = rng.random(len(rays)) < self.clutter_prob
+        z = np.minimum(np.minimum(road, facade), rng.uniform(0.5 * dmax, dmax, size=len(x)))
+        clutter = rng.random(len(x)) < self.clutter_prob
         z[clutter] = rng.uniform(dmin, np.maximum(z[clutter], dmin))
         return np.clip(z, dmin, dmax)
 
@@ -165,10 +164,10 @@ class FreeScene:
     depth_m: Sequence[float] = (3.0, 80.0)
     repeat_axes = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
 
-    def depths(self, rng: np.random.Generator, rays: np.ndarray) -> np.ndarray:
-        """``rays [M, 3]`` -> depths ``[M]`` in metres along z."""
+    def depths(self, rng: np.random.Generator, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Rays ``(x, y, 1)``, ``x, y [M]`` -> depths ``[M]`` in metres along z."""
         lo, hi = np.log(self.depth_m[0]), np.log(self.depth_m[1])
-        return np.exp(rng.uniform(lo, hi, size=len(rays)))
+        return np.exp(rng.uniform(lo, hi, size=len(x)))
 
 
 class Setting(NamedTuple):
@@ -201,11 +200,11 @@ class OutlierModel:
         p = np.asarray(self.mix, dtype=float)
         return np.searchsorted(np.cumsum(p / p.sum())[:-1], rng.random(n), side="right")
 
-    def near_miss(self, rng: np.random.Generator, px: np.ndarray) -> np.ndarray:
-        """``px [M, 2]`` -> ``[M, 2]`` moved by ``near_miss_px`` in random directions."""
-        a = rng.uniform(0.0, 2 * np.pi, size=len(px))
-        r = rng.uniform(*self.near_miss_px, size=len(px))
-        return px + r[:, None] * np.column_stack([np.cos(a), np.sin(a)])
+    def near_miss(self, rng: np.random.Generator, u: np.ndarray, v: np.ndarray):
+        """Pixels ``u, v [M]`` -> ``(u, v)`` moved by ``near_miss_px`` in random directions."""
+        a = rng.uniform(0.0, 2 * np.pi, size=len(u))
+        r = rng.uniform(*self.near_miss_px, size=len(u))
+        return u + r * np.cos(a), v + r * np.sin(a)
 
     def repeat_shift(self, rng: np.random.Generator, axes: tuple) -> np.ndarray:
         """One ``[3]`` displacement in camera 1, metres, in the plane of the repeated structure."""
@@ -247,8 +246,8 @@ class CorrespondenceSimulator:
                  confidence: ConfidenceModel, outlier_range: Sequence[float] = (0.0, 0.9),
                  noise_px: Sequence[float] = (0.5, 1.0)):
         self.K = np.asarray(K, dtype=float).reshape(3, 3)
-        self.K_inv = np.linalg.inv(self.K)
         self.size = (int(image_size[0]), int(image_size[1]))
+        self._f, self._c = tuple(self.K[[0, 1], [0, 1]]), tuple(self.K[:2, 2])
         self.n_matches = int(n_matches)
         self.settings = [s for _, s in settings]
         p = np.array([w for w, _ in settings], dtype=float)
@@ -299,75 +298,79 @@ class CorrespondenceSimulator:
         raise SimulatorError(f"no simulator setting '{name}' (have: "
                              f"{', '.join(s.name for s in self.settings)})")
 
-    def _random_pixels(self, rng: np.random.Generator, m: int) -> np.ndarray:
-        w, h = self.size
-        return np.column_stack([rng.uniform(0, w - 1, m), rng.uniform(0, h - 1, m)])
+    # Arrays here are rows (``[3, M]`` points, ``[4, M]`` pixels u1 v1 u2 v2): numpy is several
+    # times faster on contiguous rows than on ``[M, 3]`` columns with broadcasting.
 
-    def _project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Camera points ``[M, 3]`` -> ``(pixels [M, 2], seen [M] bool)``."""
-        z = X[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv_z = 1.0 / z
-            u = X[:, 0] * inv_z * self.K[0, 0] + self.K[0, 2]
-            v = X[:, 1] * inv_z * self.K[1, 1] + self.K[1, 2]
+    def _random_pixels(self, rng: np.random.Generator, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(u [m], v [m])`` uniform over the image."""
         w, h = self.size
-        seen = (z > _MIN_DEPTH_M) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
-        return np.column_stack([u, v]), seen
+        return rng.uniform(0, w - 1, m), rng.uniform(0, h - 1, m)
+
+    def _project(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Camera points ``[3, M]`` -> ``(u [M], v [M], seen [M] bool)`` in pixels."""
+        (fx, fy), (cx, cy), (w, h) = self._f, self._c, self.size
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv_z = 1.0 / X[2]
+            u = X[0] * inv_z * fx + cx
+            v = X[1] * inv_z * fy + cy
+        seen = (X[2] > _MIN_DEPTH_M) & (u >= 0) & (u <= w - 1) & (v >= 0) & (v <= h - 1)
+        return u, v, seen
 
     def _visible_points(self, rng, scene, R: np.ndarray, t: np.ndarray, n: int):
-        """``n`` points seen by both cameras: ``(X1 [n, 3] camera 1, px1 [n, 2], px2 [n, 2])``,
-        or None when the views barely overlap."""
+        """``n`` points seen by both cameras: ``(X1 [3, n] in camera 1, px [4, n])``, or None
+        when the views barely overlap."""
+        (fx, fy), (cx, cy) = self._f, self._c
         kept, have, frac = [], 0, 0.75  # a first guess of the share seen
         for _ in range(_MAX_TRIES):
             m = int(1.2 * (n - have) / frac) + 16
-            px1 = self._random_pixels(rng, m)
-            X1 = np.ones((m, 3))
-            X1[:, :2] = px1 @ self.K_inv[:2, :2].T + self.K_inv[:2, 2]  # rays with z = 1
-            X1 *= scene.depths(rng, X1)[:, None]
-            px2, seen = self._project(X1 @ R.T + t)
-            kept.append((X1[seen], px1[seen], px2[seen]))
-            have += int(seen.sum())
+            u1, v1 = self._random_pixels(rng, m)
+            x, y = (u1 - cx) / fx, (v1 - cy) / fy  # rays (x, y, 1)
+            z = scene.depths(rng, x, y)
+            X1 = np.stack([x * z, y * z, z])
+            u2, v2, seen = self._project(R @ X1 + t[:, None])
+            kept.append((X1[:, seen], np.stack([u1, v1, u2, v2])[:, seen]))
+            have += kept[-1][0].shape[1]
             if have >= n:
-                return tuple(np.concatenate(a)[:n] for a in zip(*kept))
+                return tuple(np.concatenate(a, axis=1)[:, :n] for a in zip(*kept))
             frac = seen.mean()
             if frac < 0.02:
                 return None
         return None
 
     def _pair(self, rng, s: Setting, R, t, points, T_rel, ratio: float, d: int) -> PairSample:
-        X1, kp0, kp1 = points
-        n = len(X1)
+        X1, px = points
+        n = X1.shape[1]
         n_out = int(round(ratio * n))
         is_inlier = np.arange(n) >= n_out
-        kinds = self.outliers.kinds(rng, n_out)
-        kp0[:n_out], kp1[:n_out], kinds = self._outliers(rng, s, R, t, X1[:n_out], kp0[:n_out],
-                                                         kp1[:n_out], kinds)
+        kinds = self._outliers(rng, s, R, t, X1[:, :n_out], px[:, :n_out],
+                               self.outliers.kinds(rng, n_out))
         sigma = rng.uniform(*self.noise_px)
-        kp0 += sigma * rng.standard_normal(kp0.shape, dtype=np.float32)  # float32: 2x faster draws
-        kp1 += sigma * rng.standard_normal(kp1.shape, dtype=np.float32)
+        px += sigma * rng.standard_normal(px.shape, dtype=np.float32)  # float32: 2x faster draws
         conf = self.confidence.sample(rng, is_inlier)
         order = rng.permutation(n)  # no position carries the label
+        kp = np.ascontiguousarray(px[:, order].T, dtype=np.float32)
         info = {"setting": s.name, "spacing": d, "outlier_ratio": n_out / max(n, 1),
                 "noise_px": float(sigma),
-                "outlier_kinds": {k: int((kinds == i).sum()) for i, k in enumerate(OUTLIER_KINDS)}}
-        return PairSample(kp0[order], kp1[order], conf[order], self.K, self.K, T_rel,
+                "outlier_kinds": dict(zip(OUTLIER_KINDS, np.bincount(kinds, minlength=3).tolist()))}
+        return PairSample(kp[:, :2], kp[:, 2:], conf[order], self.K, self.K, T_rel,
                           is_inlier[order], info)
 
-    def _outliers(self, rng, s: Setting, R, t, X1, kp0, kp1, kinds):
-        """Replace the true matches ``(kp0, kp1) [M, 2]`` by outliers of ``kinds [M]``; returns
-        ``(kp0, kp1, kinds)``, kinds as finally drawn."""
-        kp0, kp1 = kp0.copy(), kp1.copy()
+    def _outliers(self, rng, s: Setting, R, t, X1, px, kinds) -> np.ndarray:
+        """Turn the true matches ``px [4, M]`` (a view, changed in place) of points ``X1 [3, M]``
+        into outliers of ``kinds [M]``; returns the kinds as finally drawn."""
         uni, near, rep = (kinds == 0), (kinds == 1), (kinds == 2)
-        kp0[uni] = self._random_pixels(rng, int(uni.sum()))
-        kp1[uni] = self._random_pixels(rng, int(uni.sum()))
-        shifted, seen = self._project((X1[rep] + self.outliers.repeat_shift(rng, s.scene.repeat_axes))
-                                      @ R.T + t)
+        k = int(uni.sum())
+        px[0, uni], px[1, uni] = self._random_pixels(rng, k)
+        px[2, uni], px[3, uni] = self._random_pixels(rng, k)
+        shift = self.outliers.repeat_shift(rng, s.scene.repeat_axes)
+        u, v, seen = self._project(R @ (X1[:, rep] + shift[:, None]) + t[:, None])
         rep_idx = np.flatnonzero(rep)
-        kp1[rep_idx[seen]] = shifted[seen]
+        px[2, rep_idx[seen]], px[3, rep_idx[seen]] = u[seen], v[seen]
         near[rep_idx[~seen]] = True  # a shift that leaves image 2 becomes a near miss
+        u, v = self.outliers.near_miss(rng, px[2, near], px[3, near])
         w, h = self.size
-        kp1[near] = np.clip(self.outliers.near_miss(rng, kp1[near]), 0, [w - 1, h - 1])
-        return kp0, kp1, np.where(near, 1, kinds)
+        px[2, near], px[3, near] = np.clip(u, 0, w - 1), np.clip(v, 0, h - 1)
+        return np.where(near, 1, kinds)
 
 
 def make_simulator(cfg) -> CorrespondenceSimulator:
