@@ -123,22 +123,25 @@ def gt_inliers(sample: PairSample, tau: float = 1e-4) -> np.ndarray:
 # Files
 
 
+def _cat(arrays: list[np.ndarray], empty_shape: tuple, dtype) -> np.ndarray:
+    return np.concatenate(arrays).astype(dtype, copy=False) if arrays else np.zeros(empty_shape, dtype)
+
+
 def _pack(samples: list[PairSample]) -> dict[str, np.ndarray]:
-    lengths = np.array([len(s) for s in samples], dtype=np.int64)
-    cat = (lambda name: np.concatenate([getattr(s, name) for s in samples])
-           if samples else np.zeros((0, 2), np.float32))
-    has_inlier = np.array([s.inlier is not None for s in samples], dtype=bool)
+    """Ragged per-sample arrays concatenated, with ``offsets [M + 1]`` into them."""
+    lengths = [len(s) for s in samples]
     inlier = [s.inlier if s.inlier is not None else np.zeros(len(s), bool) for s in samples]
     return {
         "version": np.array(FORMAT_VERSION),
-        "offsets": np.concatenate([[0], np.cumsum(lengths)]),
-        "kpts0": cat("kpts0").reshape(-1, 2), "kpts1": cat("kpts1").reshape(-1, 2),
-        "conf": cat("conf").reshape(-1) if samples else np.zeros(0, np.float32),
+        "offsets": np.concatenate([[0], np.cumsum(lengths, dtype=np.int64)]).astype(np.int64),
+        "kpts0": _cat([s.kpts0 for s in samples], (0, 2), np.float32),
+        "kpts1": _cat([s.kpts1 for s in samples], (0, 2), np.float32),
+        "conf": _cat([s.conf for s in samples], (0,), np.float32),
         "K0": np.array([s.K0 for s in samples]).reshape(-1, 3, 3),
         "K1": np.array([s.K1 for s in samples]).reshape(-1, 3, 3),
         "T_rel": np.array([s.T_rel for s in samples]).reshape(-1, 4, 4),
-        "has_inlier": has_inlier,
-        "inlier": np.concatenate(inlier) if samples else np.zeros(0, bool),
+        "has_inlier": np.array([s.inlier is not None for s in samples], dtype=bool),
+        "inlier": _cat(inlier, (0,), bool),
         "info": np.array([json.dumps(s.info) for s in samples], dtype=str),
     }
 
