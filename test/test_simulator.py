@@ -128,3 +128,10 @@ def test_bad_settings_are_one_line_errors():
         _sim().pair(0, 0, outlier_ratio=1.0)
     with pytest.raises(SimulatorError, match="no simulator setting 'aerial'"):
         _sim().pair(0, 0, setting="aerial")
+
+
+def test_outlier_ratio_changes_only_the_outliers():
+    sim = _sim()
+    clean, noisy = sim.pair(13, 0, outlier_ratio=0.0), sim.pair(13, 0, outlier_ratio=0.6)
+    np.testing.assert_array_equal(clean.T_rel, noisy.T_rel)  # same motion and scene
+    assert (~noisy.inlier).sum() == 300

@@ -21,8 +21,9 @@ def add_arguments(parser) -> None:
                         help="'all' or comma-separated solver names: ransac, magsac and the "
                              "network's MODEL/HEAD names (e.g. gcn3gat/nullspace)")
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED,
-                        help=f"simulator stream (default {DEFAULT_SEED}); training uses seeds "
-                             "< 1000, so keep this >= 1000 for an unseen test set")
+                        help=f"simulator stream (default {DEFAULT_SEED}), the same for every "
+                             "ratio; training uses seeds < 1000, so keep this >= 1000 for an "
+                             "unseen test set")
     parser.add_argument("--config", default=None,
                         help="YAML config (solver thresholds, graph settings; simulator defaults "
                              "from SimulatorConfig)")
@@ -53,8 +54,9 @@ def run(args) -> int:
     solvers = select_solvers(cfg, args.models)
     sim = make_simulator(sim_cfg)
     ratios = _ratios(args.outliers)
-    # Stream (seed, k) per ratio: the same pairs for every solver and every run.
-    groups = {f"{r:g}": _LazyPairs(sim, args.seed + k, args.pairs, r) for k, r in enumerate(ratios)}
+    # One stream for all ratios: the same motions and scenes at every ratio, only the outliers
+    # change; and the same matches for every solver and every run.
+    groups = {f"{r:g}": _LazyPairs(sim, args.seed, args.pairs, r) for r in ratios}
     log.info("%d pairs x %d ratios, %d matches each, seed %d; solvers: %s", args.pairs, len(ratios),
              sim_cfg.n_matches, args.seed, ", ".join(solvers))
     with tqdm(total=args.pairs * len(ratios), desc=NAME, unit="pair") as bar:
