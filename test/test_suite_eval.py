@@ -140,3 +140,14 @@ def test_no_ground_truth_is_one_line_and_exit_2(sequence, tmp_path, capsys):
 def test_bad_spacing_is_one_line_and_exit_2(sequence, tmp_path, capsys):
     assert main(["match-stats", "--sequence", str(sequence), "--spacing", "0.1,fast"]) == 2
     assert "--spacing" in capsys.readouterr().err
+
+
+def test_a_bag_gives_the_same_statistics_as_its_folder(sequence, tmp_path, capsys):
+    bag = tmp_path / "street_bag"
+    assert main(["kitti2bag", "--sequence", str(sequence), "--out", str(bag)]) == 0
+    common = ["--spacing", "0.5", "--max-pairs", "3", "--no-progress", "--set", "pipeline.matcher.sift_features=800"]
+    capsys.readouterr()
+    assert main(["match-stats", "--bag", str(bag), *common]) == 0
+    from_bag = capsys.readouterr().out
+    assert main(["match-stats", "--sequence", str(sequence), *common]) == 0
+    assert from_bag == capsys.readouterr().out and "| 0.5 | 5 | 3 |" in from_bag
