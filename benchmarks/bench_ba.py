@@ -30,9 +30,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--spacing", type=float, default=1.0, help="m between keyframes")
     p.add_argument("--density", type=float, default=25.0, help="scene points per metre of street")
     p.add_argument("--noise", type=float, default=1.0, help="pixel noise sigma, px")
-    p.add_argument("--recall", type=float, default=0.8, help="share of true matches found per pair")
+    p.add_argument("--recall", type=float, default=0.6, help="share of true matches found per pair")
     p.add_argument("--outliers", type=float, default=0.05, help="share of wrong matches")
-    p.add_argument("--pairs", type=int, default=2, help="matched keyframes before each")
+    p.add_argument("--pairs", type=int, default=1, help="matched keyframes before each")
     p.add_argument("--rot-noise", type=float, default=0.2, help="relative-pose rotation noise, deg")
     p.add_argument("--trans-noise", type=float, default=0.05, help="translation noise / step")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -126,6 +126,9 @@ def trajectory_errors(poses: np.ndarray, truth: np.ndarray) -> dict[str, float]:
 def report(args, out: dict) -> None:
     prof = out["profile"]
     summary = prof.summary()
+    import os
+
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     print(f"windows solved: {len(prof.window_ms)}, skipped: {prof.n_skipped}; "
           f"landmarks/window median {np.median(prof.n_landmarks):.0f}, "
           f"observations/window median {np.median(out['observations']):.0f}")

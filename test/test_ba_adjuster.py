@@ -4,7 +4,7 @@ import logging
 import numpy as np
 import pytest
 
-from epigraph_vo.ba import BAProfile, LocalBundleAdjuster, make_bundle_adjuster
+from epigraph_vo.ba import BAError, BAProfile, LocalBundleAdjuster, make_bundle_adjuster
 from epigraph_vo.ba.synthetic import noisy_relative, perturb_poses, street_scene
 from epigraph_vo.config import from_dict
 from epigraph_vo.geometry.rotation import rotation_angle_deg
@@ -160,3 +160,20 @@ def test_factory_reads_the_ba_section():
     for f in range(6):
         ba.add_keyframe(f, np.eye(4), np.eye(3))
     assert ba.keyframes == [2, 3, 4, 5]
+
+
+def test_non_finite_input_pose_is_skipped_not_raised():
+    scene = street_scene(n_keyframes=3, n_points=300, noise_px=0.0, seed=10)
+    ba = LocalBundleAdjuster(window=3)
+    broken = scene.poses.copy()
+    broken[2, 0, 3] = np.nan
+    _feed(ba, scene, broken)
+    result = ba.optimize()
+    assert result.skipped.startswith("non-finite")
+
+
+@pytest.mark.parametrize("key, value", [("pixel_sigma", 0.0), ("window", 1),
+                                        ("anchor_sigma", -1.0), ("huber_k", 0.0)])
+def test_out_of_range_parameters_are_one_line_errors(key, value):
+    with pytest.raises(BAError, match=f"ba.{key}"):
+        make_bundle_adjuster(from_dict({"ba": {key: value}}).ba)

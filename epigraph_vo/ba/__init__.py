@@ -5,7 +5,7 @@ and relative poses, call ``optimize()`` per keyframe, and read the refined ``BAR
 """
 from __future__ import annotations
 
-from epigraph_vo.ba.adjuster import LocalBundleAdjuster
+from epigraph_vo.ba.adjuster import BAError, LocalBundleAdjuster
 from epigraph_vo.ba.result import BAProfile, BAResult
 from epigraph_vo.ba.tracks import PairMatches, Tracks, build_tracks
 from epigraph_vo.ba.triangulation import Landmarks, reprojection_errors, triangulate_tracks
@@ -27,6 +27,7 @@ def make_bundle_adjuster(cfg) -> LocalBundleAdjuster:
 
 
 __all__ = [
-    "LocalBundleAdjuster", "BAResult", "BAProfile", "PairMatches", "Tracks", "build_tracks",
+    "LocalBundleAdjuster", "BAError", "BAResult", "BAProfile", "PairMatches", "Tracks",
+    "build_tracks",
     "Landmarks", "triangulate_tracks", "reprojection_errors", "make_bundle_adjuster",
 ]

@@ -33,9 +33,14 @@ from epigraph_vo.ba.tracks import PairMatches, Tracks, build_tracks, node_codes,
 from epigraph_vo.ba.memory import PointMemory
 from epigraph_vo.ba.triangulation import (observation_depths, reprojection_errors,
                                           triangulate_tracks)
+from epigraph_vo.errors import EpigraphError
 from epigraph_vo.geometry.se3 import invert
 
 logger = logging.getLogger(__name__)
+
+
+class BAError(EpigraphError):
+    """A bundle-adjustment parameter out of its range (from the config's ``ba`` section)."""
 
 
 class LocalBundleAdjuster:
@@ -47,15 +52,22 @@ class LocalBundleAdjuster:
     """
 
     def __init__(self, window: int = 10, pixel_sigma: float = 1.0, huber_k: float = 2.0,
-                 max_iterations: int = 2,
-                 relative_error_tol: float = 1e-3,
+                 max_iterations: int = 2, relative_error_tol: float = 1e-3,
                  relative_pose_sigma: float = 1.0, default_rot_sigma_deg: float = 0.5,
                  default_trans_sigma_rel: float = 0.1, anchor_sigma: float = 1e-6,
                  min_landmarks: int = 3, min_parallax_deg: float = 1.0,
                  reproj_outlier_px: float = 3.0, gate_px: float = 30.0,
                  resolve_after_rejection: bool = False,
                  max_landmarks: int = 1500, track_cell_px: float = 1.0):
-        self.window = max(2, int(window))
+        _check_positive(pixel_sigma=pixel_sigma, huber_k=huber_k, anchor_sigma=anchor_sigma,
+                        relative_pose_sigma=relative_pose_sigma, track_cell_px=track_cell_px,
+                        default_rot_sigma_deg=default_rot_sigma_deg, gate_px=gate_px,
+                        default_trans_sigma_rel=default_trans_sigma_rel,
+                        reproj_outlier_px=reproj_outlier_px, max_iterations=max_iterations,
+                        max_landmarks=max_landmarks, min_landmarks=min_landmarks)
+        if int(window) < 2:
+            raise BAError(f"ba.window must be at least 2 keyframes (got {window})")
+        self.window = int(window)
         self.pixel_sigma = float(pixel_sigma)
         self.huber_k = float(huber_k)
         self.max_iterations = int(max_iterations)
@@ -145,6 +157,8 @@ class LocalBundleAdjuster:
         if len(ids) < 2:
             return self._skip(f"fewer than 2 keyframes in the window ({len(ids)})"), None, None
         K = np.stack([self._K[k] for k in ids])
+        if not (np.isfinite(T).all() and np.isfinite(K).all()):
+            return self._skip("non-finite keyframe pose or intrinsics"), None, None
         tracks = build_tracks(self._pairs(ids), self.track_cell_px, self._blocked_codes(ids))
         tracks, points, why = self._landmarks(tracks, T, K)
         if why:
@@ -166,15 +180,15 @@ class LocalBundleAdjuster:
             if n_rejected and self.resolve_after_rejection:
                 graph, values, T, points, more, _ = self._solve(tracks, points, T, K, relative)
                 iterations += more
-        except RuntimeError as exc:  # gtsam's IndeterminantLinearSystem, cheirality, ...
-            return self._skip(f"gtsam: {str(exc).strip().splitlines()[0]}"), None, None
-        if not np.isfinite(T).all():
+        except (RuntimeError, ValueError) as exc:  # gtsam's IndeterminantLinearSystem, ...
+            return self._skip(f"gtsam: {(str(exc).strip().splitlines() or ['?'])[0]}"), None, None
+        final = float(graph.error(values))
+        if not (np.isfinite(T).all() and np.isfinite(points).all() and np.isfinite(final)):
             return self._skip("non-finite solution"), None, None
         self._poses.update({k: T[v] for v, k in enumerate(ids)})
         self._memory.store(tracks, points, ids)
         result = BAResult(self._copy_poses(), tracks.n_tracks, len(tracks), n_rejected,
-                          iterations=iterations, initial_error=initial,
-                          final_error=float(graph.error(values)))
+                          iterations=iterations, initial_error=initial, final_error=final)
         return result, graph, values
 
     def _landmarks(self, tracks: Tracks, T: np.ndarray, K: np.ndarray):
@@ -273,6 +287,12 @@ class LocalBundleAdjuster:
 
     def _skip(self, why: str) -> BAResult:
         return BAResult(self._copy_poses(), skipped=why)
+
+
+def _check_positive(**values) -> None:
+    for name, value in values.items():
+        if not value > 0:
+            raise BAError(f"ba.{name} must be > 0 (got {value})")
 
 
 def _longest(lengths: np.ndarray, parallax: np.ndarray, usable: np.ndarray, cap: int) -> np.ndarray:
