@@ -14,6 +14,7 @@ from epigraph_vo.geometry.epipolar import eight_point, hartley_normalization, sa
 E0_METHODS = ("eight_point", "ransac")
 SAMPLE = 8  # the eight-point minimal sample (linear, no polynomial solver needed)
 LO_STEPS = 4  # at most this many refits of the best hypothesis on its inliers
+SCORED = 1000  # matches a hypothesis is ranked on: enough to tell a good E from a bad one
 
 
 class InitialEssentialError(EpigraphError):
@@ -38,8 +39,8 @@ def _samples(n: int, iterations: int, rng: np.random.Generator) -> np.ndarray:
 def _minimal_solutions(x1: np.ndarray, x2: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """``[I, 3, 3]`` essential matrices, one per sample, from one shared Hartley normalization."""
     T1, T2 = hartley_normalization(x1), hartley_normalization(x2)
-    y1, y2 = x1 @ T1.T, x2 @ T2.T
-    A = (y2[:, :, None] * y1[:, None, :]).reshape(-1, 9)[samples]  # [I, 8, 9], row-major E
+    y1, y2 = x1[samples] @ T1.T, x2[samples] @ T2.T  # [I, 8, 3]
+    A = (y2[..., :, None] * y1[..., None, :]).reshape(*samples.shape, 9)  # row-major E
     F = np.linalg.svd(A)[2][:, -1].reshape(-1, 3, 3)
     U, _, Vt = np.linalg.svd(T2.T @ F @ T1)
     return U @ np.diag([1.0, 1.0, 0.0]) @ Vt
@@ -63,39 +64,53 @@ def batched_sampson(E: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray
     return (num / den.clamp_min_(1e-30)).T.numpy()
 
 
-def e0_ransac(x1: np.ndarray, x2: np.ndarray, tau: float, iterations: int,
-              rng: np.random.Generator, pool: np.ndarray | None = None) -> np.ndarray:
-    """The hypothesis with most matches of Sampson distance < ``tau``, then refit on its inliers
-    while that gains support (local optimization: a minimal sample is noisy, its inliers are not).
+def _subset(n: int, size: int, rng: np.random.Generator):
+    """A random ``size``-subset of ``range(n)`` (everything when ``n <= size``)."""
+    return rng.choice(n, size, replace=False) if n > size else slice(None)
 
-    pool: indices the minimal samples are drawn from (default: all matches); support is always
-    counted over all matches.
+
+def _refit(E: np.ndarray, x1: np.ndarray, x2: np.ndarray, tau: float, rng: np.random.Generator):
+    """Local optimization: eight-point on (up to ``SCORED``) inliers while support grows.
+
+    Returns ``(E, sampson [N])``; a minimal sample is noisy, the set of its inliers is not.
+    """
+    d = sampson_distance(E, x1, x2)
+    for _ in range(LO_STEPS):
+        inliers = np.flatnonzero(d < tau)
+        if len(inliers) < SAMPLE:
+            break
+        use = inliers[_subset(len(inliers), SCORED, rng)]
+        E_new = eight_point(x1[use], x2[use])
+        d_new = sampson_distance(E_new, x1, x2)
+        gain = np.count_nonzero(d_new < tau) - len(inliers)
+        if gain < 0:
+            break
+        E, d = E_new, d_new
+        if gain == 0:
+            break
+    return E, d
+
+
+def e0_ransac(x1: np.ndarray, x2: np.ndarray, tau: float, iterations: int,
+              rng: np.random.Generator, pool: np.ndarray | None = None):
+    """``(E0, sampson [N])``: the hypothesis with most matches of Sampson distance < ``tau``,
+    refit on its inliers (:func:`_refit`).
+
+    pool: indices the minimal samples are drawn from (default: all matches). Hypotheses are
+    ranked on a random ``SCORED`` subset (preemptive scoring); the refits see every match.
     """
     pool = np.arange(len(x1)) if pool is None else pool
-    samples = pool[_samples(len(pool), max(1, iterations), rng)]
-    hypotheses = _minimal_solutions(x1, x2, samples)
-    support = batched_sampson(hypotheses, x1, x2) < tau
-    best = int(np.argmax(support.sum(1)))
-    E, inliers = hypotheses[best], support[best]
-    for _ in range(LO_STEPS):
-        if inliers.sum() < SAMPLE:
-            break
-        E_new = eight_point(x1[inliers], x2[inliers])
-        inliers_new = sampson_distance(E_new, x1, x2) < tau
-        if inliers_new.sum() < inliers.sum():
-            break
-        grew = inliers_new.sum() > inliers.sum()
-        E, inliers = E_new, inliers_new
-        if not grew:
-            break
-    return E
+    hypotheses = _minimal_solutions(x1, x2, pool[_samples(len(pool), max(1, iterations), rng)])
+    scored = _subset(len(x1), SCORED, rng)
+    best = int(np.argmax((batched_sampson(hypotheses, x1[scored], x2[scored]) < tau).sum(1)))
+    return _refit(hypotheses[best], x1, x2, tau, rng)
 
 
 def _pool(conf: np.ndarray | None, size: int) -> np.ndarray | None:
     """The ``size`` most confident matches, where minimal samples are most likely all inliers."""
     if conf is None or size <= 0 or size >= len(conf):
         return None
-    return np.argsort(-np.asarray(conf), kind="stable")[:max(size, SAMPLE)]
+    return np.argpartition(-np.asarray(conf), max(size, SAMPLE) - 1)[:max(size, SAMPLE)]
 
 
 def initial_essential(x1: np.ndarray, x2: np.ndarray, conf: np.ndarray | None = None,
@@ -112,6 +127,5 @@ def initial_essential(x1: np.ndarray, x2: np.ndarray, conf: np.ndarray | None = 
         raise InitialEssentialError(f"E0 needs at least {SAMPLE} matches, got {len(x1)}")
     if method == "eight_point":
         E0 = e0_eight_point(x1, x2, conf, top)
-    else:
-        E0 = e0_ransac(x1, x2, tau, iterations, np.random.default_rng(seed), _pool(conf, pool))
-    return E0, sampson_distance(E0, x1, x2)
+        return E0, sampson_distance(E0, x1, x2)
+    return e0_ransac(x1, x2, tau, iterations, np.random.default_rng(seed), _pool(conf, pool))

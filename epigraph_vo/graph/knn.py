@@ -66,30 +66,37 @@ def _search_radius(points, h, lo, shape, cells) -> torch.Tensor:
     return h + torch.minimum(below, above).min(1).values
 
 
-def _candidates(cells: torch.Tensor, shape: torch.Tensor, budget: int):
-    """``[M, L]`` indices of the points in the 3x3 cells around each point, ``-1`` as padding;
-    None when ``M * L`` would exceed ``budget`` (heavily clustered points: brute force is as good)."""
+def _cell_ranges(cells: torch.Tensor, shape: torch.Tensor):
+    """Sort the points by row-major cell: ``(order [M], first [M, 3], length [M, 3])``, where row
+    ``r`` of a point's 3x3 block is the sorted range ``first[:, r] + [0, length[:, r])``."""
     gx, gy = int(shape[0]), int(shape[1])
     cell_id = cells[:, 1] * gx + cells[:, 0]
     order = torch.argsort(cell_id)
     counts = torch.bincount(cell_id, minlength=gx * gy)
     ends = torch.cumsum(counts, 0)
     starts = ends - counts
-    # row-major cell ids: the three cells of one grid row are contiguous in sorted order
+    # the three cells of one grid row are contiguous in row-major order
     rows = cells[:, 1:2] + torch.tensor([-1, 0, 1], device=cells.device)
     valid = (rows >= 0) & (rows < gy)
     rows = rows.clamp(0, gy - 1)
     first = starts[rows * gx + (cells[:, 0:1] - 1).clamp_min(0)]
     length = torch.where(valid, ends[rows * gx + (cells[:, 0:1] + 1).clamp_max(gx - 1)] - first, 0)
-    width = int(length.sum(1).max())
-    if cells.shape[0] * width > budget:
-        return None
-    slot = torch.arange(width, device=cells.device)[None, :]
-    c0, c1 = length[:, 0:1], length[:, 0:1] + length[:, 1:2]
-    pos = torch.where(slot < c0, first[:, 0:1] + slot,
-                      torch.where(slot < c1, first[:, 1:2] + slot - c0, first[:, 2:3] + slot - c1))
-    inside = slot < c1 + length[:, 2:3]
-    return torch.where(inside, order[pos.clamp_max(len(order) - 1)], -1)
+    return order, first, length
+
+
+def _block_positions(first: torch.Tensor, length: torch.Tensor, width: int):
+    """``[Q, width]`` int32 sorted positions of each query's candidates and the mask of real ones.
+
+    Slot ``s`` reads row range 0, then 1, then 2: ``first_0 + s``, shifted by the gap to the next
+    range once ``s`` passes a range's end (int32: half the memory traffic of int64 indices).
+    """
+    f, n = first.int(), length.int()
+    slot = torch.arange(width, dtype=torch.int32, device=first.device)[None, :]
+    end0, end1 = n[:, 0:1], n[:, 0:1] + n[:, 1:2]
+    pos = f[:, 0:1] + slot
+    pos += (slot >= end0) * (f[:, 1:2] - f[:, 0:1] - end0)
+    pos += (slot >= end1) * (f[:, 2:3] - f[:, 1:2] - n[:, 1:2])
+    return pos, slot < end1 + n[:, 2:3]
 
 
 def grid_knn(points: torch.Tensor, k: int, block_elems: int = BLOCK_ELEMS):
@@ -97,17 +104,26 @@ def grid_knn(points: torch.Tensor, k: int, block_elems: int = BLOCK_ELEMS):
 
     points: ``[M, 2]``; ``k`` must be < M. Grid search where it is provably exact (the k-th
     distance is within the 3x3 block around the point), brute force for the other points.
+    Work runs in cell order, so neighbouring queries read the same memory.
     """
     m = points.shape[0]
     h, lo, shape, cells = _grid(points)
-    cand = _candidates(cells, shape, budget=max(block_elems, 64 * m))
-    if cand is None or cand.shape[1] < k + 1:
+    order, first, length = _cell_ranges(cells, shape)
+    width = int(length.sum(1).max())
+    if m * width > max(block_elems, 64 * m) or width < k + 1:  # heavy clusters: brute force
         return brute_force_knn(points, k, block_elems=block_elems)
-    d2 = (points[cand.clamp_min(0)] - points[:, None, :]).square().sum(-1)
-    own = cand == torch.arange(m, device=points.device)[:, None]
-    d2 = d2.masked_fill_(own | (cand < 0), float("inf"))
-    dist, slot = torch.topk(d2, k, dim=1, largest=False, sorted=True)
-    idx = torch.gather(cand, 1, slot)
+    # queries in sorted order too: row i of the tables below is the point order[i]
+    ps = points[order]
+    pos, real = _block_positions(first[order], length[order], width)
+    pos = pos.clamp_max_(m - 1)
+    d2 = (ps[:, 0:1] - ps[:, 0][pos]).square_() + (ps[:, 1:2] - ps[:, 1][pos]).square_()
+    own = pos == torch.arange(m, dtype=torch.int32, device=points.device)[:, None]
+    d2.masked_fill_(own | ~real, float("inf"))
+    dist_s, slot = torch.topk(d2, k, dim=1, largest=False, sorted=True)
+    idx_s = order[torch.gather(pos, 1, slot).long()]
+    idx = torch.empty_like(idx_s)
+    dist = torch.empty_like(dist_s)
+    idx[order], dist[order] = idx_s, dist_s
     fix = torch.nonzero(~(dist[:, -1] <= _search_radius(points, h, lo, shape, cells) ** 2)).reshape(-1)
     if len(fix):
         idx[fix], dist[fix] = brute_force_knn(points, k, fix, block_elems)
