@@ -78,8 +78,8 @@ def load_samples(data: Path, matcher) -> list:
             if img is None:
                 raise ScannetPairsError(f"{data / name}: unreadable image")
         m = matcher.match(imgs[0], imgs[1])
-        samples.append(PairSample(m.kpts0, m.kpts1, m.conf, fit_intrinsics(K0, imgs[0].shape, name0),
-                                  fit_intrinsics(K1, imgs[1].shape, name1), T_rel, None,
+        K0, K1 = fit_intrinsics(K0, imgs[0].shape, name0), fit_intrinsics(K1, imgs[1].shape, name1)
+        samples.append(PairSample(m.kpts0, m.kpts1, m.conf, K0, K1, T_rel, None,
                                   {"img0": name0, "img1": name1}))
     return samples
 

@@ -21,7 +21,7 @@ CASES = (("kitti", [1]), ("kitti", [1, 5, 10, 15, 20]), ("general", [1]), ("mixe
 
 def rate(mode: str, spacings: list[int], pairs: int, matches: int,
          repeats: int) -> tuple[float, float]:
-    """Pairs per second of ``sim.pair(seed, i)`` over ``pairs`` pairs: ``(wall, cpu)``, best runs."""
+    """Pairs per second of ``sim.pair(seed, i)``: ``(wall, cpu)``, each the best of the runs."""
     cfg = dataclasses.replace(SimulatorConfig(), mode=mode, spacings=spacings, n_matches=matches)
     sim = make_simulator(cfg)
     sim.pair(0, 0)
@@ -45,7 +45,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for mode, spacings in CASES:
         wall, cpu = rate(mode, spacings, args.pairs, args.matches, args.repeats)
-        print(f"| {mode} | {','.join(map(str, spacings))} | {args.matches} | {wall:.0f} | {cpu:.0f} |")
+        gaps = ",".join(map(str, spacings))
+        print(f"| {mode} | {gaps} | {args.matches} | {wall:.0f} | {cpu:.0f} |")
 
 
 if __name__ == "__main__":

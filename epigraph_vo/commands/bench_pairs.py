@@ -1,4 +1,5 @@
-"""`epigraph-vo bench-pairs`: every pose solver on the same fresh simulated pairs, per outlier ratio."""
+"""`epigraph-vo bench-pairs`: every pose solver on the same fresh simulated pairs, per outlier
+ratio."""
 from __future__ import annotations
 
 import json

@@ -16,8 +16,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--sequence", required=True, help="KITTI sequence folder root/sequences/XX")
     parser.add_argument("--spacing", default="0.1,0.5,1.0",
                         help="comma-separated frame spacings in seconds (d = round(rate * s))")
-    parser.add_argument("--matcher", default=None, help="matcher name (default: matcher.name of the "
-                                                        "config)")
+    parser.add_argument("--matcher", default=None,
+                        help="matcher name (default: matcher.name of the config)")
     parser.add_argument("--config", default=None, help="YAML config (matcher settings)")
     parser.add_argument("--poses", default=None, help="poses file (default root/poses/XX.txt)")
     parser.add_argument("--camera", type=int, default=0, help="KITTI camera index (0: left grey)")

@@ -60,7 +60,8 @@ class PairSample:
         n = len(self.kpts0)
         if len(self.kpts1) != n or len(self.conf) != n or (
                 self.inlier is not None and len(self.inlier) != n):
-            raise ValueError(f"PairSample: lengths differ ({n}, {len(self.kpts1)}, {len(self.conf)})")
+            raise ValueError(f"PairSample: lengths differ ({n}, {len(self.kpts1)}, "
+                             f"{len(self.conf)})")
 
     def __len__(self) -> int:
         return len(self.kpts0)
@@ -124,7 +125,9 @@ def gt_inliers(sample: PairSample, tau: float = 1e-4) -> np.ndarray:
 
 
 def _cat(arrays: list[np.ndarray], empty_shape: tuple, dtype) -> np.ndarray:
-    return np.concatenate(arrays).astype(dtype, copy=False) if arrays else np.zeros(empty_shape, dtype)
+    if not arrays:
+        return np.zeros(empty_shape, dtype)
+    return np.concatenate(arrays).astype(dtype, copy=False)
 
 
 def _pack(samples: list[PairSample]) -> dict[str, np.ndarray]:
@@ -195,7 +198,7 @@ def _read_npz(path: Path) -> list[PairSample]:
 
 
 def load_pairs(path: str | os.PathLike) -> list[PairSample]:
-    """Read a file written by :func:`save_pairs` (one ``.npz`` or a folder of shards, in name order)."""
+    """Read what :func:`save_pairs` wrote: one ``.npz``, or a folder of shards in name order."""
     path = Path(path)
     if path.is_dir():
         shards = sorted(path.glob("*.npz"))

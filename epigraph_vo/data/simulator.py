@@ -41,7 +41,7 @@ class SimulatorError(EpigraphError):
 
 
 def kitti_intrinsics(width: int, height: int) -> np.ndarray:
-    """KITTI 00's ``K`` ``[3, 3]`` scaled to an image of ``width x height`` px (pixel centres kept)."""
+    """KITTI 00's ``K`` ``[3, 3]`` scaled to ``width x height`` px (pixel centres kept)."""
     sx, sy = width / KITTI_IMAGE_SIZE[0], height / KITTI_IMAGE_SIZE[1]
     fx, fy, cx, cy = KITTI_INTRINSICS
     return np.array([[fx * sx, 0.0, (cx + 0.5) * sx - 0.5],
@@ -57,7 +57,7 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def _yaw_pitch_roll(yaw: float, pitch: float, roll: float) -> np.ndarray:
-    """``R_y(yaw) R_x(pitch) R_z(roll)`` ``[3, 3]`` in the optical frame (y down: yaw turns the car)."""
+    """``R_y(yaw) R_x(pitch) R_z(roll)`` ``[3, 3]``, optical frame (y down: yaw turns the car)."""
     cy, sy, cp, sp, cr, sr = (math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch),
                               math.cos(roll), math.sin(roll))
     return np.array([[cy * cr + sy * sp * sr, -cy * sr + sy * sp * cr, sy * cp],
@@ -97,7 +97,8 @@ class KittiMotion:
     pitch_roll_deg: float = 0.5
     spacings: Sequence[int] = (1,)
 
-    def sample(self, rng: np.random.Generator, spacing: int | None = None) -> tuple[np.ndarray, int]:
+    def sample(self, rng: np.random.Generator,
+               spacing: int | None = None) -> tuple[np.ndarray, int]:
         """``(T_rel [4, 4] metric, d)``."""
         d = int(spacing if spacing is not None else self.spacings[rng.integers(len(self.spacings))])
         if rng.random() < self.turn_prob:
@@ -121,7 +122,8 @@ class GeneralMotion:
     max_rotation_deg: float = 30.0
     baseline_m: Sequence[float] = (0.1, 2.0)
 
-    def sample(self, rng: np.random.Generator, spacing: int | None = None) -> tuple[np.ndarray, int]:
+    def sample(self, rng: np.random.Generator,
+               spacing: int | None = None) -> tuple[np.ndarray, int]:
         """``(T_rel [4, 4] metric, 1)``; ``spacing`` does not apply to free motion."""
         R = _axis_angle(_unit(rng), math.radians(rng.uniform(0.0, self.max_rotation_deg)))
         return _pose(R, _unit(rng) * rng.uniform(*self.baseline_m)), 1
@@ -145,7 +147,7 @@ class StreetScene:
     repeat_axes = (np.array([0.0, 0.0, 1.0]), np.array([0.0, 1.0, 0.0]))
 
     def depths(self, rng: np.random.Generator, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Rays ``(x, y, 1)`` (``K^-1 [u, v, 1]``), ``x, y [M]`` -> depths ``[M]``, metres along z."""
+        """Rays ``(x, y, 1) = K^-1 [u, v, 1]``, ``x, y [M]`` -> depths ``[M]``, metres along z."""
         dmin, dmax = self.depth_m
         wl, wr = rng.uniform(*self.half_width_m, size=2)
         with np.errstate(divide="ignore"):  # rays parallel to a plane never reach it: inf
@@ -171,7 +173,7 @@ class FreeScene:
 
 
 class Setting(NamedTuple):
-    """A motion model with the scene it moves through, e.g. ``("kitti", KittiMotion, StreetScene)``."""
+    """A motion model and the scene it moves through: ``("kitti", KittiMotion, StreetScene)``."""
 
     name: str
     motion: KittiMotion | GeneralMotion
@@ -209,7 +211,8 @@ class OutlierModel:
     def repeat_shift(self, rng: np.random.Generator, axes: tuple) -> np.ndarray:
         """One ``[3]`` displacement in camera 1, metres, in the plane of the repeated structure."""
         phi = rng.uniform(0.0, 2 * np.pi)
-        return rng.uniform(*self.repeat_period_m) * (math.cos(phi) * axes[0] + math.sin(phi) * axes[1])
+        direction = math.cos(phi) * axes[0] + math.sin(phi) * axes[1]
+        return rng.uniform(*self.repeat_period_m) * direction
 
 
 @dataclass

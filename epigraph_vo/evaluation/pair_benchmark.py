@@ -84,7 +84,7 @@ def solve_timed(solver, sample: PairSample):
 
 
 def pose_errors(sample: PairSample, est) -> tuple[float, float]:
-    """``(DRE, DTE)`` in degrees of a ``PoseEstimate`` against the sample's truth (NaN if failed)."""
+    """``(DRE, DTE)`` in degrees of a ``PoseEstimate`` against the truth (NaN if it failed)."""
     if not est.ok or not np.all(np.isfinite(est.R)) or not np.all(np.isfinite(est.t)):
         return float("nan"), float("nan")
     return float(dre_deg(sample.R, est.R)), float(dte_deg(sample.t, est.t))
@@ -151,5 +151,6 @@ def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
     return "\n".join(lines)
 
 
-__all__ = ["BenchmarkError", "network_models", "select_solvers", "PairErrors", "solve_timed", "pose_errors", "summarize", "run_benchmark",
+__all__ = ["BenchmarkError", "network_models", "select_solvers", "PairErrors", "solve_timed",
+           "pose_errors", "summarize", "run_benchmark",
            "markdown_table", "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
