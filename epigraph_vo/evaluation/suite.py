@@ -122,8 +122,9 @@ class EvaluationSuite:
 
     def run(self) -> dict:
         specs = solver_specs(self.cfg)
+        n_frames = len(StridedFrames(self.frames, 1, self.cfg.max_frames))
         report = {"source": self.source, "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-                  "rate_hz": self.rate_hz, "n_frames": len(self.frames), "align": ALIGN,
+                  "rate_hz": self.rate_hz, "n_frames": n_frames, "align": ALIGN,
                   "matcher": self.cfg.pipeline.matcher.name,
                   "spacings": [{"spacing_s": s, "offset": d} for s, d in self.offsets.items()]}
         report["runs"] = self._main_table(specs)

@@ -51,6 +51,7 @@ def _trajectories(results: dict, title: str):
     # camera y points down: plot -y so that up is up
     space.set(xlabel="x [m]", ylabel="z [m]", zlabel="up (-y) [m]", title="3-D")
     space.set_aspect("equal")  # true proportions: small drifts must not look like big ones
+    space.locator_params(axis="z", nbins=3)  # a car's height range is thin at equal aspect
     fig.suptitle(f"{title}: trajectories (Sim(3)-aligned)")
     return fig
 
