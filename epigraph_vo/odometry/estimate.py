@@ -16,6 +16,9 @@ class OdometryEstimate:
     T_delta: ``[4, 4]`` motion since the previous frame (previous camera frame), for the twist;
     delta_covariance: ``[6, 6]`` its covariance in that frame.
     lost: tracking failed on this frame; the pose is a constant-velocity prediction.
+    keyframe_id, T_kf_cam: the keyframe this pose was chained from and the pose relative to it
+    (``T_odom_cam = T_odom_kf @ T_kf_cam``), so a replay can re-chain from refined keyframes;
+    None for lost frames.
     """
 
     stamp: float
@@ -30,3 +33,5 @@ class OdometryEstimate:
     n_nodes: int = 0
     message: str = ""
     timing_ms: dict = field(default_factory=dict)
+    keyframe_id: int | None = None
+    T_kf_cam: np.ndarray | None = None

@@ -82,7 +82,7 @@ class OdometryPipeline:
         self.bag_storage = bag_storage
         if vo is None:
             from epigraph_vo.odometry.visual_odometry import VisualOdometry
-            vo = VisualOdometry(cfg)
+            vo = VisualOdometry(cfg, record_keyframes=True)
         self.vo = vo
         self.estimates: list[OdometryEstimate] = []
 
@@ -116,7 +116,15 @@ class OdometryPipeline:
         return np.array([e.stamp for e in self.estimates], dtype=float)
 
     def _poses(self) -> np.ndarray:
-        return np.stack([e.T_odom_cam for e in self.estimates]) if self.estimates else np.zeros((0, 4, 4))
+        """The final trajectory: each pose re-chained from its keyframe's latest (refined) pose.
+
+        Without bundle adjustment this is exactly what was estimated online; with it, poses
+        follow the refinements that came after them (the odometry bag keeps the online ones).
+        """
+        final = self.vo.keyframe_poses
+        poses = [final[e.keyframe_id] @ e.T_kf_cam if e.keyframe_id in final and e.T_kf_cam is not None
+                 else e.T_odom_cam for e in self.estimates]
+        return np.stack(poses) if poses else np.zeros((0, 4, 4))
 
     def _write_poses(self, out: Path) -> None:
         from epigraph_vo.evaluation import write_kitti, write_tum
@@ -135,9 +143,8 @@ class OdometryPipeline:
         timing = {"per_frame_ms": per_frame, "summary_ms": {k: summarize_ms(v) for k, v in per_frame.items()},
                   "n_frames": len(self.estimates), "n_lost": sum(e.lost for e in self.estimates),
                   "n_keyframes": sum(e.is_keyframe for e in self.estimates)}
-        extra = getattr(self.vo, "timing_extra", None)
-        if callable(extra):
-            timing.update(extra())
+        if self.vo.mapper is not None:
+            timing.update(self.vo.mapper.timing())
         (out / "timing.json").write_text(json.dumps(timing, indent=1))
         return timing
 

@@ -16,22 +16,17 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import Callable
-
 import numpy as np
 
 from epigraph_vo.geometry import invert, make_pose, so3_exp, so3_log
-from epigraph_vo.matching.base import Matches
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
+from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
 from epigraph_vo.odometry.scale import ScalePolicy
-from epigraph_vo.solvers.base import PoseEstimate
 
 log = logging.getLogger(__name__)
 
 STATIONARY_FLOW_PX = 0.5  # below this median flow the camera is taken to be standing still
-
-KeyframeListener = Callable[[Keyframe, Keyframe, Matches, PoseEstimate], None]
 
 
 class TrackingLost(Exception):
@@ -42,11 +37,14 @@ class VisualOdometry:
     """``process(frame) -> OdometryEstimate`` for frames with ``.stamp`` (s), ``.image``
     (``[H, W]`` uint8) and ``.K`` (``[3, 3]``), in capture order.
 
-    ``keyframe_listeners`` are called as ``fn(previous_kf, new_kf, matches, estimate)`` each time a
-    keyframe is added after the first; local bundle adjustment subscribes there.
+    With ``config.ba.enabled`` each new keyframe goes to a :class:`LocalMapper` (synchronous unless
+    one is passed in, as the node does with an asynchronous one); its refined keyframe poses are
+    applied at the start of the next frame. ``keyframe_poses`` (kept when ``record_keyframes``)
+    maps every keyframe id to its latest pose, for the final, refined trajectory of a replay.
     """
 
-    def __init__(self, config, matcher=None, solver=None):
+    def __init__(self, config, matcher=None, solver=None, mapper: LocalMapper | None = None,
+                 record_keyframes: bool = False):
         from epigraph_vo.matching import make_matcher
         from epigraph_vo.solvers import make_solver
 
@@ -57,7 +55,11 @@ class VisualOdometry:
         self.keyframes = KeyframeBuffer(odo.keyframe_buffer)
         self.policy = KeyframePolicy(odo.kf_min_parallax_px, odo.kf_min_inlier_ratio, odo.kf_max_gap)
         self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps)
-        self.keyframe_listeners: list[KeyframeListener] = []
+        if mapper is None and config.ba.enabled:
+            mapper = LocalMapper(config.ba, asynchronous=False)
+        self.mapper = mapper
+        self.record_keyframes = record_keyframes
+        self.keyframe_poses: dict[int, np.ndarray] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -69,6 +71,7 @@ class VisualOdometry:
         self._last_T = np.eye(4)
         self._last_cov = np.zeros((6, 6))
         self._velocity: tuple[np.ndarray, float] | None = None  # (T_delta, dt) of the last good step
+        self.keyframe_poses.clear()
 
     # -- public --------------------------------------------------------------------------------
 
@@ -78,6 +81,7 @@ class VisualOdometry:
         self._frame_id += 1
         stamp = self._usable_stamp(frame)
         try:
+            self._apply_refinements()
             image, K = _checked_image_and_K(frame)
             if self.keyframes.newest is None:
                 est = self._initialize(stamp, image, K)
@@ -96,12 +100,15 @@ class VisualOdometry:
     def _initialize(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
         """First frame, or the first usable frame after a loss: a keyframe at the current pose."""
         T = self._predict(stamp) if self._last_stamp is not None else self._last_T
-        self.keyframes.add(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
+        self._add_keyframe(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
+        if self.mapper is not None:
+            self.mapper.start(self._frame_id, T, K)
         delta = invert(self._last_T) @ T
         self._remember(stamp, T, self._last_cov, None)
         unknown = np.eye(6) * self.config.odometry.lost_sigma ** 2
         return OdometryEstimate(stamp, T.copy(), self._last_cov.copy(), delta, unknown,
-                                is_keyframe=True, message="keyframe initialized")
+                                is_keyframe=True, message="keyframe initialized",
+                                keyframe_id=self._frame_id, T_kf_cam=np.eye(4))
 
     def _track(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
         kf = self.keyframes.newest
@@ -134,14 +141,16 @@ class VisualOdometry:
 
         is_kf = self.policy.is_keyframe(parallax, n_inliers, kf.n_inliers, self._frame_id - kf.frame_id)
         if is_kf:
-            new_kf = Keyframe(self._frame_id, stamp, image, K, T, cov, n_inliers)
-            self.keyframes.add(new_kf)
-            for listener in self.keyframe_listeners:
-                listener(kf, new_kf, matches, estimate)
+            self._add_keyframe(Keyframe(self._frame_id, stamp, image, K, T, cov, n_inliers))
+            if self.mapper is not None:
+                rel_cov = self._step_covariance(np.eye(4), length, n_inliers)
+                self.mapper.submit(KeyframeEvent(kf.frame_id, self._frame_id, K, T_rel, rel_cov,
+                                                 matches.kpts0[inl], matches.kpts1[inl]))
         self._remember(stamp, T, cov, delta)
         delta_cov = self._step_covariance(np.eye(4), float(np.linalg.norm(delta[:3, 3])), n_inliers)
         return OdometryEstimate(stamp, T, cov, delta, delta_cov, is_keyframe=is_kf, n_matches=len(matches),
-                                n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing)
+                                n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing,
+                                keyframe_id=kf.frame_id, T_kf_cam=T_rel)
 
     def _lost(self, stamp: float, why: str) -> OdometryEstimate:
         """Constant-velocity prediction, a large covariance, and a keyframe re-initialization."""
@@ -157,6 +166,23 @@ class VisualOdometry:
         return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
 
     # -- helpers -------------------------------------------------------------------------------
+
+    def _add_keyframe(self, kf: Keyframe) -> None:
+        self.keyframes.add(kf)
+        if self.record_keyframes:
+            self.keyframe_poses[kf.frame_id] = kf.T_odom_cam.copy()
+
+    def _apply_refinements(self) -> None:
+        """Take the mapper's refined keyframe poses; the last pose follows the newest correction."""
+        if self.mapper is None:
+            return
+        refined = self.mapper.collect()
+        correction = apply_refinement(self.keyframes, refined)
+        if correction is None:
+            return
+        self._last_T = correction @ self._last_T
+        if self.record_keyframes:
+            self.keyframe_poses.update({kf.frame_id: kf.T_odom_cam.copy() for kf in self.keyframes})
 
     def _usable_stamp(self, frame) -> float:
         """The frame's stamp; a missing or NaN one is replaced by the expected next stamp."""

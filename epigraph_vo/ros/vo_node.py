@@ -11,6 +11,11 @@ so the subscription callback never blocks the executor:
 Inputs: sensor_msgs/Image (mono8, bgr8, rgb8; sensor-data QoS) and sensor_msgs/CameraInfo.
 Outputs: nav_msgs/Odometry on ``odom`` and nav_msgs/Path on ``path`` (reliable QoS), and the TF
 ``odom -> child_frame`` where tf2_ros is installed. Service: ``~/reset`` (std_srvs/Trigger).
+
+With ``ba.enabled``, local bundle adjustment refines keyframes on a background thread. ``odom``
+stays the real-time estimate: each image's pose is chained from the newest keyframe *as refined
+so far*, so refinements enter the published odometry on the frames after they finish (a small
+step in the pose, never in the stamps); past messages are not re-published.
 """
 from __future__ import annotations
 
@@ -62,7 +67,10 @@ class VoNode(Node):
         self.n_dropped = 0
 
         from epigraph_vo.odometry import VisualOdometry
-        self.vo = VisualOdometry(self.cfg)
+        from epigraph_vo.odometry.local_mapping import LocalMapper
+        # BA runs on its own thread, off the hot path; refinements reach the chain on later frames
+        self.mapper = LocalMapper(self.cfg.ba, asynchronous=True) if self.cfg.ba.enabled else None
+        self.vo = VisualOdometry(self.cfg, mapper=self.mapper)
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                               history=HistoryPolicy.KEEP_LAST)
@@ -222,6 +230,8 @@ class VoNode(Node):
             self._running = False
             self._wake.notify_all()
         self._worker.join(timeout=5.0)
+        if self.mapper is not None:
+            self.mapper.close()
 
 
 class _DirectTfBroadcaster:
