@@ -108,7 +108,10 @@ def run(args) -> dict:
 
 
 def trajectory_errors(poses: np.ndarray, truth: np.ndarray) -> dict[str, float]:
-    """Position RMSE (m), rotation RMSE (deg) and mean per-step translation error (m)."""
+    """Sim(3)-aligned ATE and raw position RMSE (m), rotation RMSE (deg), and the mean per-step
+    translation error (m)."""
+    from epigraph_vo.evaluation.align import align_trajectory
+    from epigraph_vo.evaluation.metrics import ate_rmse
     from epigraph_vo.geometry.rotation import rotation_angle_deg
     from epigraph_vo.geometry.se3 import invert
 
@@ -119,7 +122,8 @@ def trajectory_errors(poses: np.ndarray, truth: np.ndarray) -> dict[str, float]:
         return np.einsum("nij,nj->ni", invert(T[:-1])[:, :3, :3], np.diff(T[:, :3, 3], axis=0))
 
     per_step = np.mean(np.linalg.norm(steps(poses) - steps(truth), axis=1))
-    return {"position_rmse_m": float(position), "rotation_rmse_deg": float(rotation),
+    return {"ate_sim3_m": ate_rmse(truth, align_trajectory(poses, truth, "sim3")),
+            "position_rmse_m": float(position), "rotation_rmse_deg": float(rotation),
             "step_error_m": float(per_step)}
 
 
@@ -140,7 +144,7 @@ def report(args, out: dict) -> None:
     print(f"| window CPU time (process) | {np.median(cpu):.1f} | {np.percentile(cpu, 90):.1f} |")
     print(f"USAC_MAGSAC essential matrix on one pair: {out['magsac_ms']:.1f} ms; "
           f"BA window / MAGSAC = {summary['window_ms']['median'] / out['magsac_ms']:.1f}x")
-    for name in ("position_rmse_m", "rotation_rmse_deg", "step_error_m"):
+    for name in ("ate_sim3_m", "position_rmse_m", "rotation_rmse_deg", "step_error_m"):
         print(f"keyframe {name}: odometry {out['errors_odometry'][name]:.4f}, "
               f"with BA {out['errors_ba'][name]:.4f}")
 

@@ -62,13 +62,14 @@ def test_ba_recovers_perturbed_poses_from_noiseless_observations():
     np.testing.assert_allclose(ba.pose(5), result.poses[5])
 
 
-def test_sliding_window_improves_noisy_odometry():
+@pytest.mark.parametrize("anchors", [1, 2])
+def test_sliding_window_improves_noisy_odometry(anchors):
     # chained noisy relative poses (a front end's), 1 px noise, 5 % wrong matches, W = 5
     n = 14
     scene = street_scene(n_keyframes=n, n_points=900, noise_px=1.0, seed=4)
     rng = np.random.default_rng(5)
     rels = [noisy_relative(scene.relative(f, f + 1), 0.2, 0.05, rng) for f in range(n - 1)]
-    ba = LocalBundleAdjuster(window=5)
+    ba = LocalBundleAdjuster(window=5, anchor_keyframes=anchors)
     chained, refined, profile = [scene.poses[0]], {}, BAProfile()
     ba.add_keyframe(0, scene.poses[0], scene.K)
     for f in range(1, n):

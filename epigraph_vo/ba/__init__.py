@@ -23,7 +23,7 @@ def make_bundle_adjuster(cfg) -> LocalBundleAdjuster:
         min_landmarks=cfg.min_landmarks, min_parallax_deg=cfg.min_parallax_deg,
         reproj_outlier_px=cfg.reproj_outlier_px, gate_px=cfg.gate_px,
         resolve_after_rejection=cfg.resolve_after_rejection, max_landmarks=cfg.max_landmarks,
-        track_cell_px=cfg.track_cell_px)
+        track_cell_px=cfg.track_cell_px, anchor_keyframes=cfg.anchor_keyframes)
 
 
 __all__ = [

@@ -58,13 +58,15 @@ class LocalBundleAdjuster:
                  min_landmarks: int = 3, min_parallax_deg: float = 1.0,
                  reproj_outlier_px: float = 3.0, gate_px: float = 30.0,
                  resolve_after_rejection: bool = False,
-                 max_landmarks: int = 1500, track_cell_px: float = 1.0):
+                 max_landmarks: int = 1500, track_cell_px: float = 1.0,
+                 anchor_keyframes: int = 1):
         _check_positive(pixel_sigma=pixel_sigma, huber_k=huber_k, anchor_sigma=anchor_sigma,
                         relative_pose_sigma=relative_pose_sigma, track_cell_px=track_cell_px,
                         default_rot_sigma_deg=default_rot_sigma_deg, gate_px=gate_px,
                         default_trans_sigma_rel=default_trans_sigma_rel,
                         reproj_outlier_px=reproj_outlier_px, max_iterations=max_iterations,
-                        max_landmarks=max_landmarks, min_landmarks=min_landmarks)
+                        max_landmarks=max_landmarks, min_landmarks=min_landmarks,
+                        anchor_keyframes=anchor_keyframes)
         if int(window) < 2:
             raise BAError(f"ba.window must be at least 2 keyframes (got {window})")
         self.window = int(window)
@@ -83,6 +85,7 @@ class LocalBundleAdjuster:
         self.resolve_after_rejection = bool(resolve_after_rejection)
         self.max_landmarks = int(max_landmarks)
         self.track_cell_px = float(track_cell_px)
+        self.anchor_keyframes = int(anchor_keyframes)
         self._poses: OrderedDict[int, np.ndarray] = OrderedDict()  # window order, oldest first
         self._K: dict[int, np.ndarray] = {}
         self._matches: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
@@ -247,10 +250,19 @@ class LocalBundleAdjuster:
 
     def _fixed_views(self, tracks: Tracks, relative: list[RelativePoseFactor],
                      n_views: int) -> list[int]:
-        """The oldest view, plus views with neither 3 observations nor a relative pose."""
+        """The anchored oldest views, plus views with neither 3 observations nor a relative pose.
+
+        One anchor leaves the window's scale to its relative poses (metric, from the solver).
+        With ``anchor_keyframes=2`` a full window also freezes its second-oldest pose, so the
+        landmarks carry the scale on from the solved past (less drift under Sim(3) alignment,
+        but the metric scale is then the first window's); until the window first fills, only
+        the oldest is anchored either way.
+        """
+        n_anchor = self.anchor_keyframes if n_views >= self.window else 1
         seen = np.bincount(tracks.view, minlength=n_views)
         linked = {r.view_i for r in relative} | {r.view_j for r in relative}
-        return [0] + [v for v in range(1, n_views) if seen[v] < 3 and v not in linked]
+        loose = [v for v in range(n_anchor, n_views) if seen[v] < 3 and v not in linked]
+        return list(range(min(n_anchor, n_views - 1))) + loose
 
     # -- bookkeeping --------------------------------------------------------------------------
 
