@@ -124,6 +124,12 @@ def test_bad_settings_are_one_line_errors():
         _sim(mode="underwater")
     with pytest.raises(SimulatorError, match="outlier ratio"):
         _sim(outlier_min=0.5, outlier_max=0.2)
+    with pytest.raises(SimulatorError, match=r"sim.near_miss_px: expected 2 numbers"):
+        _sim(near_miss_px=[5.0])
+    with pytest.raises(SimulatorError, match=r"sim.depth_m: range \[80.0, 3.0\] is reversed"):
+        _sim(depth_m=[80.0, 3.0])
+    with pytest.raises(SimulatorError, match="sim.spacings"):
+        _sim(spacings=[0])
     with pytest.raises(SimulatorError, match="outlier ratio 1.0"):
         _sim().pair(0, 0, outlier_ratio=1.0)
     with pytest.raises(SimulatorError, match="no simulator setting 'aerial'"):

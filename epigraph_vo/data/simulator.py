@@ -376,8 +376,33 @@ class CorrespondenceSimulator:
         return np.where(near, 1, kinds)
 
 
+# SimulatorConfig list fields and their lengths: (lo, hi) ranges, Beta (a, b), the outlier mix
+_LIST_LENGTHS = {"image_size": 2, "outlier_mix": 3, "near_miss_px": 2, "repeat_period_m": 2,
+                 "pixel_noise_px": 2, "forward_m": 2, "yaw_rate_deg": 2, "street_half_width_m": 2,
+                 "depth_m": 2, "general_baseline_m": 2, "conf_inlier": 2, "conf_outlier": 2}
+_RANGES = {k for k, n in _LIST_LENGTHS.items() if n == 2} - {"image_size", "conf_inlier",
+                                                              "conf_outlier"}
+
+
+def _check(cfg) -> None:
+    """One-line errors for list settings of the wrong length or order (``sim.<key>``)."""
+    for key, n in _LIST_LENGTHS.items():
+        value = getattr(cfg, key)
+        if len(value) != n or not all(isinstance(v, (int, float)) for v in value):
+            raise SimulatorError(f"sim.{key}: expected {n} numbers, got {value!r}")
+        if key in _RANGES and value[0] > value[1]:
+            raise SimulatorError(f"sim.{key}: range [{value[0]}, {value[1]}] is reversed")
+    if cfg.intrinsics and len(cfg.intrinsics) != 4:
+        raise SimulatorError(f"sim.intrinsics: expected fx fy cx cy or [], got {cfg.intrinsics!r}")
+    if not cfg.spacings or any(int(d) != d or d < 1 for d in cfg.spacings):
+        raise SimulatorError(f"sim.spacings: expected frame gaps >= 1, got {cfg.spacings!r}")
+    if cfg.n_matches < 8:
+        raise SimulatorError(f"sim.n_matches: need at least 8, got {cfg.n_matches}")
+
+
 def make_simulator(cfg) -> CorrespondenceSimulator:
-    """The simulator of a :class:`epigraph_vo.config.SimulatorConfig`."""
+    """The simulator of a :class:`epigraph_vo.config.SimulatorConfig` (checked first)."""
+    _check(cfg)
     w, h = cfg.image_size
     K = kitti_intrinsics(w, h) if not cfg.intrinsics else np.array(
         [[cfg.intrinsics[0], 0, cfg.intrinsics[2]], [0, cfg.intrinsics[1], cfg.intrinsics[3]],
