@@ -106,7 +106,17 @@ def test_match_stats_over_all_pairs(sequence, capsys):
     assert "| 0.5 | 5 | 7 |" in capsys.readouterr().out  # 12 frames: pairs (0, 5) .. (6, 11)
 
 
-def test_tsne_of_a_random_tiny_model(sequence, tmp_path):
+@pytest.fixture
+def one_torch_thread():
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny graphs: threads only contend on the shared cores
+    yield
+    torch.set_num_threads(before)
+
+
+def test_tsne_of_a_random_tiny_model(sequence, tmp_path, one_torch_thread):
     import torch
 
     from epigraph_vo.config import NetworkConfig
