@@ -3,11 +3,14 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 
 NAME = "render"
 HELP = "render a procedural street sequence (KITTI odometry layout, exact ground truth)"
 
 log = logging.getLogger(__name__)
+
+WORKERS = min(2, os.cpu_count() or 1)  # frames are independent: one process per core
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Gaussian sensor noise, grey levels")
     parser.add_argument("--sequence", default="00", help="sequence name XX")
     parser.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    parser.add_argument("--workers", type=int, default=WORKERS, help="rendering processes")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     width, height = args.size
     sequence = StreetSequence(args.frames, seed=args.seed, width=width, height=height,
                               exposure_jitter=args.exposure_jitter, noise=args.noise)
-    seq_dir = write_kitti_sequence(args.out, sequence, name=args.sequence, poses=sequence.poses,
-                                   overwrite=args.force)
+    seq_dir = write_kitti_sequence(args.out, sequence.frames(args.workers), name=args.sequence,
+                                   poses=sequence.poses, overwrite=args.force, total=len(sequence))
     log.info("wrote %d frames to %s", len(sequence), seq_dir)
     return 0

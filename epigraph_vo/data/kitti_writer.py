@@ -39,11 +39,12 @@ def match_ground_truth(frame_stamps: np.ndarray, gt_stamps: np.ndarray, gt_poses
 
 def write_kitti_sequence(out: str | os.PathLike, frames: Iterable[Frame], name: str = "00",
                          poses: np.ndarray | None = None, ground_truth=None, overwrite: bool = False,
-                         progress: bool = True) -> Path:
+                         progress: bool = True, total: int | None = None) -> Path:
     """Write ``frames`` as ``out/sequences/<name>/image_0/*.png``, calib.txt, times.txt (and poses).
 
     poses: ``T_w_c [N, 4, 4]`` at the frames, or ground_truth: ``(stamps [M], poses [M, 4, 4])``
-    matched to the frames by stamp. ``out`` appears only when complete; an existing, non-empty
+    matched to the frames by stamp. total: the frame count for the progress bar when ``frames``
+    has no ``len`` (a generator). ``out`` appears only when complete; an existing, non-empty
     ``out`` is replaced only with ``overwrite``. Returns the sequence folder.
     """
     out = Path(out)
@@ -51,7 +52,7 @@ def write_kitti_sequence(out: str | os.PathLike, frames: Iterable[Frame], name: 
         raise KittiError(f"{out}: exists and is not empty (pass --force to replace it)")
     with atomic_path(out) as tmp:
         seq_dir = tmp / "sequences" / name
-        stamps, K = _write_images(seq_dir / "image_0", frames, progress)
+        stamps, K = _write_images(seq_dir / "image_0", frames, progress, total)
         (seq_dir / "calib.txt").write_text(format_calib(K))
         # Microseconds: float seconds near a 1.6e9 epoch carry only ~0.2 us
         (seq_dir / "times.txt").write_text(format_times(np.round(stamps - stamps[0], 6)))
@@ -65,14 +66,14 @@ def write_kitti_sequence(out: str | os.PathLike, frames: Iterable[Frame], name: 
     return out / "sequences" / name
 
 
-def _write_images(image_dir: Path, frames: Iterable[Frame], progress: bool):
+def _write_images(image_dir: Path, frames: Iterable[Frame], progress: bool, total: int | None):
     """PNG per frame; returns stamps ``[N]`` and the first frame's K."""
     import cv2
     from tqdm import tqdm
 
     image_dir.mkdir(parents=True)
     stamps, K = [], None
-    total = len(frames) if hasattr(frames, "__len__") else None
+    total = len(frames) if hasattr(frames, "__len__") else total
     for i, frame in enumerate(tqdm(frames, total=total, desc="write", unit="frame", disable=not progress)):
         if not cv2.imwrite(str(image_dir / f"{i:06d}.png"), frame.image):
             raise KittiError(f"{image_dir}: cannot write images")

@@ -25,7 +25,7 @@ HAZE = 350.0  # m, distance at which contrast falls to 1/e
 SKY_HORIZON, SKY_ZENITH = 0.82, 0.62  # untextured sky: brightness at the horizon and overhead
 SUN = np.array([0.45, -0.35, 0.82]) / np.linalg.norm([0.45, -0.35, 0.82])  # scene frame
 AMBIENT, DIFFUSE = 0.55, 0.5
-ANTIALIAS_SIGMA = 0.6  # px
+ANTIALIAS_SIGMA = 0.5  # px
 
 _SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 _EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)
@@ -69,7 +69,9 @@ class StreetRenderer:
         zbuf = np.full((self.height, self.width), np.inf, dtype=np.float32)
         image = np.zeros((self.height, self.width), dtype=np.float32)
         # 1. boxes and poles, nearest first, each inside its projected rectangle
-        for kind, index, rect in self._visible(R, o):
+        for kind, index, rect, z_min in self._visible(R, o):
+            if zbuf[rect[0]:rect[1], rect[2]:rect[3]].max() < z_min:
+                continue  # hidden behind nearer primitives everywhere in its rectangle
             obj = self.scene.boxes[index] if kind == 0 else self.scene.poles[index]
             hit = self._hit_box if kind == 0 else self._hit_pole
             hit(obj, o, d, rect, zbuf, image)
@@ -83,16 +85,19 @@ class StreetRenderer:
         return cv2.GaussianBlur(image.astype(np.float32), (0, 0), ANTIALIAS_SIGMA)
 
     def _visible(self, R, o):
-        """``(kind, index, (v0, v1, u0, u1))`` of primitives in view, nearest first."""
+        """``(kind, index, (v0, v1, u0, u1), nearest depth)`` of primitives in view, nearest first."""
         out = []
         for kind, corners in ((0, self._box_corners), (1, self._pole_corners)):
             if not len(corners):
                 continue
             near = np.linalg.norm(corners.mean(axis=1) - o, axis=1)
             for index in np.flatnonzero(near < FAR):
-                rect = self._rect((corners[index] - o) @ R)
+                cam = (corners[index] - o) @ R
+                rect = self._rect(cam)
                 if rect is not None:
-                    out.append((near[index], kind, int(index), rect))
+                    # the box's nearest point is no nearer than its corners' smallest depth, clipped
+                    z_min = max(float(cam[:, 2].min()), 0.0) if kind == 0 else 0.0
+                    out.append((near[index], kind, int(index), rect, z_min))
         out.sort(key=lambda item: item[0])
         return [item[1:] for item in out]
 
@@ -222,7 +227,7 @@ class StreetRenderer:
         tex = self.scene.textures
         grain = tex[ASPHALT].sample(x, y, footprint) + 0.8 * tex[ASPHALT_COARSE].sample(0.7 * x - 0.7 * y + 13.0,
                                                                                         0.7 * x + 0.7 * y, footprint)
-        asphalt = 0.3 * (1.0 + 0.28 * grain)
+        asphalt = 0.3 * (1.0 + 0.4 * grain)
         paint = band_coverage(lateral, 0.0, 0.07, footprint) * pulse_coverage(s, 9.0, 0.0, 3.0, footprint)
         edge = ROAD_HALF_WIDTH - PARKING_WIDTH
         paint = paint + band_coverage(lateral, edge - 0.06, edge + 0.06, footprint)

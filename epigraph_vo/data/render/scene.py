@@ -93,7 +93,7 @@ def _facade_material(rng: np.random.Generator) -> Material:
                          width=rng.uniform(0.9, min(1.6, spacing - 0.7)), height=rng.uniform(1.3, 1.8),
                          sill=rng.uniform(0.7, 1.0), ground=rng.choice([0.0, rng.uniform(3.0, 4.0)]),
                          glass=rng.uniform(0.06, 0.22))
-    return Material(albedo=rng.uniform(0.35, 0.75), contrast=rng.uniform(0.18, 0.3), texture=PLASTER,
+    return Material(albedo=rng.uniform(0.35, 0.75), contrast=rng.uniform(0.25, 0.4), texture=PLASTER,
                     offset=tuple(rng.uniform(0, 50, 2)), windows=windows)
 
 
@@ -164,14 +164,19 @@ def _clear_of_road(box: Box, road: Centreline, margin: float) -> bool:
     return not inside.any()
 
 
-def layout_street(road: Centreline, s_end: float, rng: np.random.Generator) -> StreetScene:
-    """Buildings, cars and poles along both sides of ``road`` up to arc length ``s_end``."""
-    textures = tuple(NoiseTexture(rng, texel, beta) for texel, beta in zip(TEXELS, BETAS))
+def layout_street(road: Centreline, s_end: float, seed: int) -> StreetScene:
+    """Buildings, cars and poles along both sides of ``road`` up to arc length ``s_end``.
+
+    Each kind and side draws from its own random stream, so a longer street starts exactly as
+    a shorter one with the same seed.
+    """
+    textures = tuple(NoiseTexture(np.random.default_rng([seed, 3, k]), texel, beta)
+                     for k, (texel, beta) in enumerate(zip(TEXELS, BETAS)))
     buildings, cars, poles = [], [], []
-    for side in (1, -1):
-        buildings += _buildings(road, side, s_end, rng)
-        cars += _parked_cars(road, side, s_end, rng)
-        poles += _poles(road, side, s_end, rng)
+    for k, side in enumerate((1, -1)):
+        buildings += _buildings(road, side, s_end, np.random.default_rng([seed, 4, k]))
+        cars += _parked_cars(road, side, s_end, np.random.default_rng([seed, 5, k]))
+        poles += _poles(road, side, s_end, np.random.default_rng([seed, 6, k]))
     buildings = [b for b in buildings if _clear_of_road(b, road, ROAD_HALF_WIDTH + 1.0)]
     cars = [b for b in cars if _clear_of_road(b, road, 2.3)]
     return StreetScene(road=road, boxes=tuple(buildings + cars), poles=tuple(poles), textures=textures)

@@ -5,6 +5,8 @@ and the intrinsics are KITTI's left grey camera scaled to the image width.
 """
 from __future__ import annotations
 
+from typing import Iterator
+
 import numpy as np
 
 from epigraph_vo.data.frame import Frame
@@ -43,10 +45,12 @@ class StreetSequence:
         if not 0.0 <= exposure_jitter < 1.0 or noise < 0.0:
             raise RenderError(f"exposure jitter must be in [0, 1) and noise >= 0, got {exposure_jitter}, {noise}")
         self.seed, self.exposure_jitter, self.noise = seed, exposure_jitter, noise
-        rng = np.random.default_rng(seed)
-        road = make_centreline(road_length_for(n_frames), rng)
-        self.arc_length, self.poses_scene = drive(road, n_frames, rng)
-        self.scene = layout_street(road, road.length, rng)
+        self._arguments = dict(n_frames=n_frames, seed=seed, width=width, height=height,
+                               exposure_jitter=exposure_jitter, noise=noise)
+        # One stream per part, so a longer render starts with exactly the frames of a shorter one
+        road = make_centreline(road_length_for(n_frames), np.random.default_rng([seed, 1]))
+        self.arc_length, self.poses_scene = drive(road, n_frames, np.random.default_rng([seed, 2]))
+        self.scene = layout_street(road, road.length, seed)
         self.K = kitti_like_intrinsics(width, height)
         self.renderer = StreetRenderer(self.scene, self.K, width, height)
         self.stamps = np.arange(n_frames) / FRAME_RATE
@@ -77,3 +81,36 @@ class StreetSequence:
         if self.noise > 0:
             image = image + rng.normal(0.0, self.noise, image.shape)
         return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+
+    def frames(self, workers: int = 1) -> Iterator[Frame]:
+        """Every frame in order, rendered by ``workers`` processes (frames do not depend on each other).
+
+        Workers are spawned (a fork of a process with OpenCV's threads can deadlock) and each
+        rebuilds the scene from the same arguments, which is cheaper than pickling it.
+        """
+        if workers <= 1:
+            yield from (self[i] for i in range(len(self)))
+            return
+        import multiprocessing
+
+        with multiprocessing.get_context("spawn").Pool(workers, initializer=_init_worker,
+                                                       initargs=(self._arguments,)) as pool:
+            yield from pool.imap(_render_in_worker, range(len(self)))
+
+
+_WORKER_SEQUENCE: StreetSequence | None = None
+
+
+def _init_worker(arguments: dict) -> None:
+    import signal
+
+    import cv2
+
+    global _WORKER_SEQUENCE
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    cv2.setNumThreads(1)
+    _WORKER_SEQUENCE = StreetSequence(**arguments)
+
+
+def _render_in_worker(index: int) -> Frame:
+    return _WORKER_SEQUENCE[index]

@@ -10,6 +10,7 @@ import numpy as np
 
 TILE = 512  # texels per side of a noise tile (level 0)
 MIP_LEVELS = 7  # 512 .. 8 texels
+REMAP_COLUMNS = 4096  # cv2.remap maps must be narrower than 32767 columns
 
 
 def _spectral_levels(rng: np.random.Generator, beta: float) -> list[np.ndarray]:
@@ -56,17 +57,26 @@ class NoiseTexture:
         return out
 
     def _bilinear(self, level: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        import cv2
+
         tile = self.levels[level]
         n = tile.shape[0]
-        x = (a / (self.texel * (1 << level))).astype(np.float64)
-        y = (b / (self.texel * (1 << level))).astype(np.float64)
-        x0, y0 = np.floor(x), np.floor(y)
-        fx, fy = (x - x0).astype(np.float32), (y - y0).astype(np.float32)
-        i0, j0 = x0.astype(np.int64) % n, y0.astype(np.int64) % n
-        i1, j1 = (i0 + 1) % n, (j0 + 1) % n
-        top = tile[j0, i0] + fx * (tile[j0, i1] - tile[j0, i0])
-        bottom = tile[j1, i0] + fx * (tile[j1, i1] - tile[j1, i0])
-        return top + fy * (bottom - top)
+        scale = 1.0 / (self.texel * (1 << level))
+        # Wrap in float64 first: texel coordinates far from the origin lose precision in float32
+        x = np.mod(a * scale, n).astype(np.float32).reshape(-1)
+        y = np.mod(b * scale, n).astype(np.float32).reshape(-1)
+        out = cv2.remap(tile, _as_map(x), _as_map(y), cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+        return out.reshape(-1)[:len(x)].reshape(a.shape)
+
+
+def _as_map(values: np.ndarray) -> np.ndarray:
+    """``[N]`` -> a ``[rows, <= REMAP_COLUMNS]`` map for cv2.remap, zero-padded at the end."""
+    if len(values) <= REMAP_COLUMNS:
+        return values.reshape(1, -1)
+    rows = -(-len(values) // REMAP_COLUMNS)
+    out = np.zeros(rows * REMAP_COLUMNS, dtype=np.float32)
+    out[:len(values)] = values
+    return out.reshape(rows, REMAP_COLUMNS)
 
 
 def _pulse_integral(x: np.ndarray, period: float, start: float, stop: float) -> np.ndarray:

@@ -14,7 +14,7 @@ CAMERA_HEIGHT = 1.65  # m above the road, KITTI's camera height
 LANE_OFFSET = -1.6  # m, the car drives right of the centreline
 FRAME_RATE = 10.0  # Hz, KITTI's
 SPEED = 1.0  # m per frame on a straight (10 m/s at 10 Hz)
-LOOKAHEAD = 220.0  # m of road built beyond the last camera position
+LOOKAHEAD = 330.0  # m of road beyond the last camera position: more than the renderer's FAR
 
 # Optical frame axes in the body frame: camera x = -body y, camera y = -body z, camera z = body x
 R_BODY_CAMERA = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
@@ -77,12 +77,15 @@ def make_centreline(length: float, rng: np.random.Generator) -> Centreline:
     return Centreline(s=s, xy=xy, heading=heading, curvature=kappa)
 
 
-def _wobble(rng: np.random.Generator, x: np.ndarray, amplitude: float, periods) -> np.ndarray:
-    """A smooth zero-mean signal: a few sinusoids of random phase over ``x``."""
-    out = np.zeros_like(x, dtype=float)
-    for period in periods:
-        out += np.sin(2.0 * np.pi * x / period + rng.uniform(0, 2 * np.pi))
-    return amplitude * out / len(periods)
+def _wobble(rng: np.random.Generator, amplitude: float, periods):
+    """A smooth zero-mean signal ``f(x)``: a few sinusoids of the given periods and random phases."""
+    phases = rng.uniform(0, 2 * np.pi, len(periods))
+
+    def signal(x):
+        x = np.asarray(x, dtype=float)
+        return amplitude * sum(np.sin(2.0 * np.pi * x / p + f) for p, f in zip(periods, phases)) / len(periods)
+
+    return signal
 
 
 def _rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
@@ -100,20 +103,19 @@ def drive(road: Centreline, n_frames: int, rng: np.random.Generator) -> tuple[np
     About 1 m per frame at 10 Hz, slower in turns; a lateral weave within the lane; pitch and
     roll of a few tenths of a degree (road and suspension), roll leaning out of curves.
     """
-    frames = np.arange(n_frames, dtype=float)
-    speed_noise = _wobble(rng, frames, 0.15, (37.0, 61.0))
+    speed_noise = _wobble(rng, 0.15, (37.0, 61.0))
     s = np.zeros(n_frames)
     for i in range(1, n_frames):
         _, _, k = road.at(s[i - 1])
-        s[i] = s[i - 1] + np.clip(SPEED + speed_noise[i] - 8.0 * abs(k[0]), 0.45, 1.35)
-    lateral = LANE_OFFSET + _wobble(rng, s, 0.15, (45.0, 70.0))
-    height = CAMERA_HEIGHT + _wobble(rng, s, 0.015, (6.0, 11.0))
-    pitch = np.radians(_wobble(rng, s, 0.5, (9.0, 23.0, 41.0)))
+        s[i] = s[i - 1] + np.clip(SPEED + speed_noise(i) - 8.0 * abs(k[0]), 0.45, 1.35)
+    weave = _wobble(rng, 0.15, (45.0, 70.0))
+    lateral = LANE_OFFSET + weave(s)
+    height = CAMERA_HEIGHT + _wobble(rng, 0.015, (6.0, 11.0))(s)
+    pitch = np.radians(_wobble(rng, 0.5, (9.0, 23.0, 41.0))(s))
     xy, heading, kappa = road.at(s)
     # The body leans out of a curve: about 1 deg at 5 m/s^2 lateral acceleration
-    roll = np.radians(_wobble(rng, s, 0.4, (13.0, 29.0)) + 20.0 * kappa)
-    d_lateral = np.gradient(lateral, s) if n_frames > 1 else np.zeros(1)
-    yaw = heading + np.arctan(d_lateral)
+    roll = np.radians(_wobble(rng, 0.4, (13.0, 29.0))(s) + 20.0 * kappa)
+    yaw = heading + np.arctan((weave(s + 0.05) - weave(s - 0.05)) / 0.1)  # the weave turns the car
     normal = np.column_stack([-np.sin(heading), np.cos(heading)])
     position = np.column_stack([xy + normal * lateral[:, None], height])
     poses = np.repeat(np.eye(4)[None], n_frames, axis=0)

@@ -1,0 +1,67 @@
+"""Renderer speed and texture: frames per second and SIFT ratio-test matches between consecutive frames.
+
+    .venv/bin/python benchmarks/bench_render.py --frames 100 --seed 0 [--size 640 192]
+
+Prints the per-frame render time (median and mean), frames per second, and the min / median /
+max number of SIFT matches (4000 features, Lowe ratio 0.8) between frames i and i+1, plus the
+fraction of those matches within 1 px (Sampson) of the exact ground-truth epipolar geometry.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def sift_counts(images, K, poses, ratio: float):
+    import cv2
+
+    from epigraph_vo.geometry import essential_from_relative_pose, normalize_points, sampson_distance
+
+    sift = cv2.SIFT_create(4000)
+    features = [sift.detectAndCompute(im, None) for im in images]
+    counts, inliers = [], []
+    for i in range(len(images) - 1):
+        (k0, d0), (k1, d1) = features[i], features[i + 1]
+        good = [m for m, n in cv2.BFMatcher().knnMatch(d0, d1, k=2) if m.distance < ratio * n.distance]
+        p0 = np.array([k0[m.queryIdx].pt for m in good]).reshape(-1, 2)
+        p1 = np.array([k1[m.trainIdx].pt for m in good]).reshape(-1, 2)
+        E = essential_from_relative_pose(np.linalg.inv(poses[i]) @ poses[i + 1])
+        err = sampson_distance(E, normalize_points(p0, K), normalize_points(p1, K)) * K[0, 0] ** 2
+        counts.append(len(good))
+        inliers.append(float(np.mean(err < 1.0)) if len(good) else 0.0)
+    return np.array(counts), np.array(inliers)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--size", type=int, nargs=2, default=(640, 192))
+    parser.add_argument("--ratio", type=float, default=0.8)
+    args = parser.parse_args()
+
+    from epigraph_vo.data.render import StreetSequence
+
+    t0 = time.perf_counter()
+    seq = StreetSequence(args.frames, seed=args.seed, width=args.size[0], height=args.size[1])
+    setup = time.perf_counter() - t0
+    images, times = [], []
+    for i in range(len(seq)):
+        t = time.perf_counter()
+        images.append(seq.image(i))
+        times.append(time.perf_counter() - t)
+    times = np.array(times)
+    counts, inliers = sift_counts(images, seq.K, seq.poses, args.ratio)
+    print(f"size {args.size[0]}x{args.size[1]}, {args.frames} frames, seed {args.seed}, scene set-up {setup:.2f} s")
+    print(f"render: median {1e3 * np.median(times):.1f} ms, mean {1e3 * times.mean():.1f} ms per frame "
+          f"-> {1.0 / times.mean():.1f} frames/s (one process)")
+    print(f"SIFT ratio-{args.ratio} matches, consecutive frames: min {counts.min()}, "
+          f"median {int(np.median(counts))}, max {counts.max()}; pairs below 300: {int(np.sum(counts < 300))}")
+    print(f"matches within 1 px of the true epipolar geometry: min {inliers.min():.2f}, "
+          f"median {np.median(inliers):.2f}")
+
+
+if __name__ == "__main__":
+    main()
