@@ -11,6 +11,7 @@ from epigraph_vo.config import ConfigError, load_suite
 PNG = b"\x89PNG\r\n\x1a\n"
 FAST = ["--set", "pipeline.matcher.sift_features=800", "ba_profile=false", "match_stats_pairs=4",
         "--no-progress"]
+WITH_BA = ["--set", "pipeline.matcher.sift_features=800", "match_stats_pairs=4", "--no-progress"]
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +25,7 @@ def sequence(tmp_path_factory):
 def suite_run(sequence, tmp_path_factory):
     out = tmp_path_factory.mktemp("eval")
     args = ["eval-sequence", "--sequence", str(sequence), "--spacing", "0.1,0.2", "--models", "none",
-            "--out", str(out), *FAST]
+            "--out", str(out), *WITH_BA]
     assert main(args) == 0
     return out / "latest"
 
@@ -50,10 +51,14 @@ def test_report_has_every_solver_at_every_spacing(suite_run):
         assert (suite_run / row["dir"] / "trajectory.kitti").read_text().count("\n") == row["n_frames"]
 
 
-def test_sections_without_a_network_or_ba_say_why(suite_run):
+def test_ablation_says_why_it_is_skipped_and_ba_is_profiled(suite_run):
     report = _report(suite_run)
     assert "network model" in report["ablation"]["skipped"]
-    assert "ba_profile" in report["ba"]["skipped"]
+    ba = report["ba"]
+    assert ba["label"] == "ransac" and ba["spacing_s"] == 0.1  # no network: the first baseline
+    assert ba["profile_ms"]["window_ms"]["n"] >= 1 and ba["profile_ms"]["window_ms"]["median"] > 0
+    assert ba["with_ba"]["ba"] and not ba["without_ba"]["ba"]
+    assert (suite_run / ba["with_ba"]["dir"] / "timing.json").is_file()
     md = (suite_run / "report.md").read_text()
     for heading in ("## Accuracy per solver and spacing", "### 0.1 s (1 frame apart)",
                     "### 0.2 s (2 frames apart)", "## Runtime per frame", "## k-NN variant ablation",

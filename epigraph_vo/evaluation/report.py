@@ -85,7 +85,11 @@ def ba_section(ba: dict) -> str:
             for name, k in BA_STAGES]
     acc_header = ["run"] + [c for c, _, _ in ACCURACY] + ["lost"]
     runs = [dict(ba["without_ba"], label="without BA"), dict(ba["with_ba"], label="with BA")]
-    return "\n".join(out + [f"`{ba['label']}` at {ba['spacing_s']:g} s.", "", _table(header, rows),
+    marks = ba["profile_ms"].get("landmarks", {})
+    note = (f"`{ba['label']}` at {ba['spacing_s']:g} s: {ba['profile_ms']['window_ms'].get('n', 0)} windows "
+            f"solved, {ba['profile_ms'].get('n_skipped', 0)} skipped; median "
+            f"{_fmt(marks.get('median'), '.0f')} landmarks per window.")
+    return "\n".join(out + [note, "", _table(header, rows),
                             _table(acc_header, _accuracy_rows(runs))])
 
 

@@ -95,10 +95,14 @@ def runtime_ms(per_frame_ms: dict) -> dict:
 
 
 def profile_ms(ba_timing: dict) -> dict:
-    """The BA table: count, mean, median, p90 and max of each stage's per-window milliseconds."""
+    """The BA table: count, mean, median, p90 and max of each stage's per-window milliseconds,
+    the landmarks per solved window, and the windows skipped (too few landmarks)."""
     from epigraph_vo.odometry.pipeline import summarize_ms
 
-    return {k: summarize_ms(ba_timing.get(k) or []) for k in BA_STAGES}
+    profile = {k: summarize_ms(ba_timing.get(k) or []) for k in BA_STAGES}
+    profile["landmarks"] = summarize_ms(ba_timing.get("n_landmarks") or [])
+    profile["n_skipped"] = int(ba_timing.get("n_skipped", 0))
+    return profile
 
 
 class EvaluationSuite:
