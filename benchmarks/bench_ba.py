@@ -37,21 +37,44 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--trans-noise", type=float, default=0.05, help="translation noise / step")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a ba config key, e.g. --set max_landmarks=800")
+    p.add_argument("--repeat", type=int, default=3, help="timings: least of this many runs")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default="", help="also write the per-window figures here")
     return p.parse_args(argv)
 
 
+def timed_optimize(ba, repeat: int):
+    """``ba.optimize()``, with each timing the least of ``repeat`` runs of the same window (on
+    copies, so the state moves on once): the shared machine's preemptions only ever add time."""
+    import copy
+
+    trials = []
+    for _ in range(repeat - 1):
+        trial = copy.deepcopy(ba)
+        start = time.process_time()
+        trials.append((trial.optimize(), (time.process_time() - start) * 1e3))
+    start = time.process_time()
+    result = ba.optimize()
+    trials.append((result, (time.process_time() - start) * 1e3))
+    for name in ("window_ms", "residual_ms", "jacobian_ms"):
+        setattr(result, name, min(getattr(r, name) for r, _ in trials))
+    return result, min(cpu for _, cpu in trials)
+
+
 def magsac_ms(scene, rng) -> float:
-    """Median time of OpenCV's USAC_MAGSAC essential matrix on consecutive keyframe pairs."""
+    """Median over consecutive keyframe pairs (each the least of 3 runs) of OpenCV's USAC_MAGSAC
+    essential matrix, ms: the same matches a window gets."""
     import cv2
 
     times = []
     for i in range(min(len(scene.poses) - 1, 10)):
-        a, b = scene.matches(i, i + 1, outlier_ratio=0.05, rng=rng)
-        start = time.perf_counter()
-        cv2.findEssentialMat(a, b, scene.K, method=cv2.USAC_MAGSAC, prob=0.999, threshold=1.0)
-        times.append((time.perf_counter() - start) * 1e3)
+        a, b = scene.matches(i, i + 1, outlier_ratio=0.05, recall=0.6, rng=rng)
+        runs = []
+        for _ in range(3):
+            start = time.perf_counter()
+            cv2.findEssentialMat(a, b, scene.K, method=cv2.USAC_MAGSAC, prob=0.999, threshold=1.0)
+            runs.append((time.perf_counter() - start) * 1e3)
+        times.append(min(runs))
     return float(np.median(times))
 
 
@@ -93,10 +116,9 @@ def run(args) -> dict:
         for d in range(1, args.pairs + 1):
             if f - d >= 0 and f - d in ba.keyframes:
                 ba.add_matches(f - d, f, *scene.matches(f - d, f, args.outliers, args.recall, rng))
-        cpu = time.process_time()
-        result = ba.optimize()
+        result, cpu = timed_optimize(ba, args.repeat)
         if result.ok:
-            cpu_ms.append((time.process_time() - cpu) * 1e3)
+            cpu_ms.append(cpu)
         profile.add(result)
         obs.append(result.n_observations)
         final.update(result.poses)
@@ -136,7 +158,8 @@ def report(args, out: dict) -> None:
     print(f"windows solved: {len(prof.window_ms)}, skipped: {prof.n_skipped}; "
           f"landmarks/window median {np.median(prof.n_landmarks):.0f}, "
           f"observations/window median {np.median(out['observations']):.0f}")
-    print("| per window (W=%d) | median ms | p90 ms |" % args.window)
+    print("| per window (W=%d, least of %d runs) | median ms | p90 ms |"
+          % (args.window, args.repeat))
     print("|---|---|---|")
     for name in ("window_ms", "residual_ms", "jacobian_ms"):
         print(f"| {name} | {summary[name]['median']:.1f} | {summary[name]['p90']:.1f} |")

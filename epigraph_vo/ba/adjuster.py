@@ -92,6 +92,7 @@ class LocalBundleAdjuster:
         self._relative: dict[tuple[int, int], tuple[np.ndarray, np.ndarray | None]] = {}
         self._blocked: dict[int, set[int]] = {}  # kf id -> pixel cells rejected as outliers
         self._memory = PointMemory()  # the last window's solved points, initial values
+        _import_solvers()
 
     # -- feeding the window -------------------------------------------------------------------
 
@@ -299,6 +300,12 @@ class LocalBundleAdjuster:
 
     def _skip(self, why: str) -> BAResult:
         return BAResult(self._copy_poses(), skipped=why)
+
+
+def _import_solvers() -> None:
+    """Load gtsam and scipy's graph module now, so the first window is not billed ~0.5 s."""
+    import gtsam  # noqa: F401
+    import scipy.sparse.csgraph  # noqa: F401
 
 
 def _check_positive(**values) -> None:
