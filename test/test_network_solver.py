@@ -69,3 +69,19 @@ def test_the_registry_builds_it_from_the_config(tmp_path):
     cfg = config.from_dict({"solver": {"method": "network", "model": str(untrained(tmp_path))}})
     solver = make_solver(cfg)
     assert isinstance(solver, NetworkSolver) and solver.head == "nullspace"
+
+
+def test_the_shipped_default_model_solves_easy_pairs():
+    """The default shipped weights on fresh simulated pairs (seed never trained on), 30% outliers:
+    the median max(DRE, DTE) of 6 pairs stays within a few degrees."""
+    from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
+    assert "gcn3gat/nullspace" in available_models()
+    solver = NetworkSolver()
+    sim = make_simulator(SimulatorConfig(n_matches=1000))
+    errors = []
+    for i in range(6):
+        p = sim.pair(5151, i, outlier_ratio=0.3)
+        est = solver.solve(p.matches, p.K0, p.K1)
+        assert est.ok and 0.2 < est.scale < 5.0  # metres: the simulator drives 0.5-2 m a frame
+        errors.append(max(float(dre_deg(p.R, est.R)), float(dte_deg(p.t, est.t))))
+    assert np.median(errors) < 5.0, errors

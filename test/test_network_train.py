@@ -58,7 +58,7 @@ def test_resume_continues_from_the_last_epoch(tmp_path):
     train(config.load_train(write_tiny(tmp_path, epochs=2)), out, resume=True)
     rows = list(csv.DictReader(open(out / "train_log.csv")))
     assert [r["epoch"] for r in rows] == ["1", "2"]
-    assert read_checkpoint(out / "last.pt")["epoch"] == 1  # zero-based: the second epoch
+    assert read_checkpoint(out / "last.pt")["epoch"] == 2  # epochs completed
 
 
 def test_cli_reports_user_errors_in_one_line(tmp_path, capsys):

@@ -5,8 +5,8 @@ can read it and a file from elsewhere cannot run code):
 
 - ``format_version`` (int), ``architecture`` and ``head`` (str), ``network`` (the
   :class:`~epigraph_vo.config.NetworkConfig` as a dict), ``train`` (the training config as a
-  dict), ``data`` (str: what it was trained on), ``metrics`` (validation figures), ``epoch``,
-  ``state_dict``; a resumable one adds ``optimizer``, ``best_val_loss`` and ``rng``.
+  dict), ``data`` (str: what it was trained on), ``metrics`` (validation figures), ``epoch``
+  (epochs completed), ``state_dict``; a resumable one adds ``optimizer``, ``best_val_loss`` and ``rng``.
 
 Loading is strict: the format version must match and ``load_state_dict(strict=True)``.
 """

@@ -190,7 +190,7 @@ def _resume_state(out: Path, model, optimizer) -> tuple[int, float]:
     model.load_state_dict(ckpt["state_dict"], strict=True)
     optimizer.load_state_dict(ckpt["optimizer"])
     torch.set_rng_state(ckpt["rng"])
-    return int(ckpt["epoch"]) + 1, float(ckpt["best_val_loss"])
+    return int(ckpt["epoch"]), float(ckpt["best_val_loss"])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -289,9 +289,9 @@ def _save_epoch(out, model, cfg, description, row, rows, epoch, best, optimizer,
     metrics = {k: float(v) for k, v in row.items()}
     if improved:
         save_checkpoint(out / "best.pt", model, cfg.network, train=plain, data=description,
-                        metrics=metrics, epoch=epoch)
+                        metrics=metrics, epoch=epoch + 1)
     save_checkpoint(out / "last.pt", model, cfg.network, train=plain, data=description,
-                    metrics=metrics, epoch=epoch, optimizer=optimizer.state_dict(),
+                    metrics=metrics, epoch=epoch + 1, optimizer=optimizer.state_dict(),
                     best_val_loss=float(best), rng=torch.get_rng_state())
     _write_log(out / "train_log.csv", rows)
 
