@@ -263,7 +263,8 @@ class BagSequence:
 
     def _read_K(self, reader, topic: str) -> np.ndarray:
         conns = [c for c in reader.connections if c.topic.lstrip("/") == topic.lstrip("/")]
-        for conn, _, raw in reader.messages(connections=conns):
+        # an empty connection list would mean "every topic" to rosbags
+        for conn, _, raw in reader.messages(connections=conns) if conns else ():
             K = np.asarray(reader.deserialize(raw, conn.msgtype).k, float).reshape(3, 3)
             if K[0, 0] > 0 and K[1, 1] > 0:
                 return K
