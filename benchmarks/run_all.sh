@@ -44,7 +44,7 @@ have() { [ -f "benchmarks/$1" ]; }
 
 # -- rendered data shared by the sequence-level steps ------------------------------------------
 STREET="$TMP/street"
-step render "$EVO" render --out "$STREET" --frames 200 --seed 0
+step render "$EVO" render --out "$STREET" --frames 100 --seed 0
 SEQ="$STREET/sequences/00"
 
 # -- renderer and sample data (issue: data) ----------------------------------------------------

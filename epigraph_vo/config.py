@@ -285,6 +285,7 @@ class SuiteConfig:
     # k-NN table: graph variants handed to the first network model (graph.variant values)
     ablation_variants: list = field(default_factory=lambda: ["knn", "soft", "mutual", "radius"])
     ablation_spacing: float = 0.1  # s: spacing of the k-NN ablation and of the BA profile
+    ablation_model: str = ""  # network of the ablation and BA profile; empty = the default one
     ba_profile: bool = True  # also run with ba.enabled and report the BA timing
     first_samples: int = 100  # DTE/DRE figure: pairs shown from the start of the sequence
     max_frames: int = 0  # use only the first N frames of the sequence (0 = all)

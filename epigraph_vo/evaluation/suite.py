@@ -149,19 +149,19 @@ class EvaluationSuite:
             return [self._run(spec, s) for spec, s in bar]
 
     def _ablation(self, specs: list[SolverSpec]) -> dict:
-        networks = [s for s in specs if s.method == "network"]
-        if not networks:
+        network = self._ablated_network(specs)
+        if network is None:
             return {"skipped": "no network model to ablate (suite.models gave none)"}
         if not self.cfg.ablation_variants:
             return {"skipped": "suite.ablation_variants is empty"}
-        model, spacing = networks[0].model, self.cfg.ablation_spacing
-        rows = [self._run(SolverSpec("network", model, v), spacing) for v in self.cfg.ablation_variants]
-        return {"model": model, "spacing_s": spacing, "offset": self._offset(spacing), "rows": rows}
+        spacing = self.cfg.ablation_spacing
+        rows = [self._run(SolverSpec("network", network.model, v), spacing) for v in self.cfg.ablation_variants]
+        return {"model": network.model, "spacing_s": spacing, "offset": self._offset(spacing), "rows": rows}
 
     def _ba_profile(self, specs: list[SolverSpec]) -> dict:
         if not self.cfg.ba_profile:
             return {"skipped": "suite.ba_profile is false"}
-        spec = next((s for s in specs if s.method == "network"), specs[0])
+        spec = self._ablated_network(specs) or specs[0]
         spacing = self.cfg.ablation_spacing
         with_ba = self._run(spec, spacing, ba=True)
         ba_timing = self._ba_timing.get((spec, spacing, True))
@@ -171,6 +171,16 @@ class EvaluationSuite:
         without = self._run(spec, spacing)
         return {"label": spec.label, "spacing_s": spacing, "offset": self._offset(spacing),
                 "profile_ms": profile_ms(ba_timing), "with_ba": with_ba, "without_ba": without}
+
+    def _ablated_network(self, specs: list[SolverSpec]) -> SolverSpec | None:
+        """suite.ablation_model, else the project's default model, else the first network run."""
+        networks = [s for s in specs if s.method == "network"]
+        if not networks:
+            return None
+        from epigraph_vo.network.solver import DEFAULT_MODEL
+
+        wanted = self.cfg.ablation_model or DEFAULT_MODEL
+        return next((s for s in networks if s.model == wanted), networks[0])
 
     def _match_stats(self) -> dict:
         from epigraph_vo.evaluation.match_stats import match_statistics
