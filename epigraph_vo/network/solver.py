@@ -85,6 +85,15 @@ class NetworkSolver(RelativePoseSolver):
         self.model, ckpt = load_network(path, device)
         self.device, self.model_name = device, f"{Path(path).stem}/{self.head}"
         self.graph_cfg = graph_cfg if graph_cfg is not None else _trained_graph(ckpt, path)
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """One solve on 64 synthetic matches: lazy imports and first-call set-up (PyG, torch
+        kernels) are paid here, so the stage timings of real pairs are per-pair costs."""
+        rng = np.random.default_rng(0)
+        px = rng.uniform(0, 100, size=(64, 2))
+        K = np.array([[100.0, 0, 50], [0, 100.0, 50], [0, 0, 1]])
+        self._solve(Matches(px, px + rng.normal(size=px.shape), np.ones(64)), K, K, {})
 
     def solve(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
         timing: dict = {}
