@@ -282,7 +282,7 @@ class SuiteConfig:
     spacings: list = field(default_factory=lambda: [0.1, 0.5, 1.0])  # s between used frames
     models: list = field(default_factory=lambda: ["all"])  # network models; all = every shipped one
     classical: list = field(default_factory=lambda: ["ransac", "magsac"])  # baselines beside them
-    # k-NN table: graph variants handed to the first network model (graph.variant values)
+    # k-NN table: graph variants handed to the ablated network model (graph.variant values)
     ablation_variants: list = field(default_factory=lambda: ["knn", "soft", "mutual", "radius"])
     ablation_spacing: float = 0.1  # s: spacing of the k-NN ablation and of the BA profile
     ablation_model: str = ""  # network of the ablation and BA profile; empty = the default one

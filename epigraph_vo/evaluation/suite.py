@@ -4,8 +4,10 @@
 
 1. the main table: every solver (classical baselines and each network model) at every spacing,
    each an :class:`~epigraph_vo.odometry.pipeline.OdometryPipeline` run on every ``d``-th frame;
-2. the k-NN ablation: the first network model with each graph variant;
-3. the BA profile: one run with ``ba.enabled`` and the timing the pipeline reports for it;
+2. the k-NN ablation: one network model (suite.ablation_model, else the default) with each
+   graph variant;
+3. the BA profile: that model (else the first baseline) with ``ba.enabled``, the timing the
+   pipeline reports for it, and the accuracy with and without BA;
 4. the matcher statistics (:mod:`epigraph_vo.evaluation.match_stats`);
 5. ``report.json``, ``report.md`` and the figures.
 
