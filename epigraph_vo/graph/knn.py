@@ -18,6 +18,8 @@ from epigraph_vo.errors import EpigraphError
 VARIANTS = ("knn", "soft", "mutual", "radius")
 CELL_FILL = 4.0  # expected points per grid cell: 3x3 cells hold ~36, enough for k <= ~12
 BLOCK_ELEMS = 1 << 22  # distances held at once (16 MiB of float32)
+CHUNK_ROWS = 1024  # grid queries per chunk: each chunk's table is padded to its widest block
+MAX_BLOCK = 4096  # candidates of one 3x3 block beyond which brute force is as cheap
 
 
 class GraphEdgeError(EpigraphError):
@@ -99,31 +101,46 @@ def _block_positions(first: torch.Tensor, length: torch.Tensor, width: int):
     return pos, slot < end1 + n[:, 2:3]
 
 
+def _sorted_block_knn(ps: torch.Tensor, first: torch.Tensor, length: torch.Tensor, k: int,
+                      rows: int):
+    """k-NN of sorted points ``ps [M, 2]`` among their 3x3-block candidates, ``rows`` queries at
+    a time, each chunk padded only to its own widest block: ``(sorted idx [M, k], dist2 [M, k])``."""
+    m = ps.shape[0]
+    total = length.sum(1)
+    idx, dist = [], []
+    for start in range(0, m, rows):
+        stop = min(start + rows, m)
+        pos, real = _block_positions(first[start:stop], length[start:stop],
+                                     max(int(total[start:stop].max()), k))
+        pos = pos.clamp_max_(m - 1)
+        q = ps[start:stop]
+        d2 = (q[:, 0:1] - ps[:, 0][pos]).square_() + (q[:, 1:2] - ps[:, 1][pos]).square_()
+        own = pos == torch.arange(start, stop, dtype=torch.int32, device=ps.device)[:, None]
+        d2.masked_fill_(own | ~real, float("inf"))
+        d, slot = torch.topk(d2, k, dim=1, largest=False, sorted=True)
+        idx.append(torch.gather(pos, 1, slot).long())
+        dist.append(d)
+    return torch.cat(idx), torch.cat(dist)
+
+
 def grid_knn(points: torch.Tensor, k: int, block_elems: int = BLOCK_ELEMS):
     """Exact k nearest other points of each point: ``(idx [M, k] long, dist2 [M, k])``, nearest first.
 
     points: ``[M, 2]``; ``k`` must be < M. Grid search where it is provably exact (the k-th
     distance is within the 3x3 block around the point), brute force for the other points.
-    Work runs in cell order, so neighbouring queries read the same memory.
+    Queries run in cell order, in chunks padded to their own widest block: neighbouring queries
+    read the same memory, and one crowded cell does not widen every other query's table.
     """
     m = points.shape[0]
     h, lo, shape, cells = _grid(points)
     order, first, length = _cell_ranges(cells, shape)
-    width = int(length.sum(1).max())
-    if m * width > max(block_elems, 64 * m) or width < k + 1:  # heavy clusters: brute force
+    widest = int(length.sum(1).max())
+    if widest > MAX_BLOCK or widest < k + 1:  # heavy clusters: the grid saves nothing
         return brute_force_knn(points, k, block_elems=block_elems)
-    # queries in sorted order too: row i of the tables below is the point order[i]
-    ps = points[order]
-    pos, real = _block_positions(first[order], length[order], width)
-    pos = pos.clamp_max_(m - 1)
-    d2 = (ps[:, 0:1] - ps[:, 0][pos]).square_() + (ps[:, 1:2] - ps[:, 1][pos]).square_()
-    own = pos == torch.arange(m, dtype=torch.int32, device=points.device)[:, None]
-    d2.masked_fill_(own | ~real, float("inf"))
-    dist_s, slot = torch.topk(d2, k, dim=1, largest=False, sorted=True)
-    idx_s = order[torch.gather(pos, 1, slot).long()]
-    idx = torch.empty_like(idx_s)
-    dist = torch.empty_like(dist_s)
-    idx[order], dist[order] = idx_s, dist_s
+    rows = max(1, min(CHUNK_ROWS, block_elems // widest))
+    idx_s, dist_s = _sorted_block_knn(points[order], first[order], length[order], k, rows)
+    idx, dist = torch.empty_like(idx_s), torch.empty_like(dist_s)
+    idx[order], dist[order] = order[idx_s], dist_s  # back from cell order to input order
     fix = torch.nonzero(~(dist[:, -1] <= _search_radius(points, h, lo, shape, cells) ** 2)).reshape(-1)
     if len(fix):
         idx[fix], dist[fix] = brute_force_knn(points, k, fix, block_elems)
