@@ -1,6 +1,7 @@
 """Renderer speed and texture: frames per second and SIFT ratio-test matches between consecutive frames.
 
     .venv/bin/python benchmarks/bench_render.py --frames 100 --seed 0 [--size 640 192]
+        [--exposure-jitter X] [--noise SIGMA] [--workers 2]
 
 Prints the per-frame render time (median and mean), frames per second, and the min / median /
 max number of SIFT matches (4000 features, Lowe ratio 0.8) between frames i and i+1, plus the
@@ -9,6 +10,7 @@ fraction of those matches within 1 px (Sampson) of the exact ground-truth epipol
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -40,25 +42,38 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--size", type=int, nargs=2, default=(640, 192))
     parser.add_argument("--ratio", type=float, default=0.8)
+    parser.add_argument("--exposure-jitter", type=float, default=0.0)
+    parser.add_argument("--noise", type=float, default=0.0)
+    parser.add_argument("--workers", type=int, default=1, help="also time the render command's parallel path")
     args = parser.parse_args()
 
     from epigraph_vo.data.render import StreetSequence
 
     t0 = time.perf_counter()
-    seq = StreetSequence(args.frames, seed=args.seed, width=args.size[0], height=args.size[1])
+    seq = StreetSequence(args.frames, seed=args.seed, width=args.size[0], height=args.size[1],
+                         exposure_jitter=args.exposure_jitter, noise=args.noise)
     setup = time.perf_counter() - t0
-    images, times = [], []
+    images, times, cpu = [], [], []
     for i in range(len(seq)):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         images.append(seq.image(i))
         times.append(time.perf_counter() - t)
-    times = np.array(times)
+        cpu.append(time.process_time() - c)
+    times, cpu = np.array(times), np.array(cpu)
     counts, inliers = sift_counts(images, seq.K, seq.poses, args.ratio)
     print(f"size {args.size[0]}x{args.size[1]}, {args.frames} frames, seed {args.seed}, scene set-up {setup:.2f} s")
     print(f"render: median {1e3 * np.median(times):.1f} ms, mean {1e3 * times.mean():.1f} ms per frame "
-          f"-> {1.0 / times.mean():.1f} frames/s (one process)")
+          f"-> {1.0 / times.mean():.1f} frames/s (one process, wall clock)")
+    print(f"render CPU time: median {1e3 * np.median(cpu):.1f} ms per frame -> {1.0 / np.median(cpu):.1f} frames/s "
+          f"per core (load average at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"SIFT ratio-{args.ratio} matches, consecutive frames: min {counts.min()}, "
           f"median {int(np.median(counts))}, max {counts.max()}; pairs below 300: {int(np.sum(counts < 300))}")
+    if args.workers > 1:
+        t = time.perf_counter()
+        n = sum(1 for _ in seq.frames(args.workers))
+        wall = time.perf_counter() - t
+        print(f"render with {args.workers} worker processes: {n / wall:.1f} frames/s "
+              f"({wall:.1f} s for {n} frames, including the workers' start-up)")
     print(f"matches within 1 px of the true epipolar geometry: min {inliers.min():.2f}, "
           f"median {np.median(inliers):.2f}")
 

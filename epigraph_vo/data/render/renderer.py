@@ -123,9 +123,11 @@ class StreetRenderer:
 
     def _hit_box(self, box: Box, o, d, rect, zbuf, image) -> None:
         v0, v1, u0, u1 = rect
-        c, s = np.float32(np.cos(box.yaw)), np.float32(np.sin(box.yaw))
+        # Python floats, not numpy float64 scalars, keep the per-pixel arithmetic in float32
+        c, s = float(np.cos(box.yaw)), float(np.sin(box.yaw))
         dx, dy, dz = (a[v0:v1, u0:u1] for a in d)
-        rel = o - box.center
+        rel = [float(x) for x in o - box.center]
+        half = [float(x) for x in box.half]
         origin = (c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1], rel[2])
         local = (c * dx + s * dy, -s * dx + c * dy, dz)
         t_near = np.full(dx.shape, -np.inf, dtype=np.float32)
@@ -134,7 +136,7 @@ class StreetRenderer:
         with np.errstate(divide="ignore", invalid="ignore"):
             for k in range(3):
                 inv = 1.0 / local[k]
-                t1, t2 = (-box.half[k] - origin[k]) * inv, (box.half[k] - origin[k]) * inv
+                t1, t2 = (-half[k] - origin[k]) * inv, (half[k] - origin[k]) * inv
                 entry = np.minimum(t1, t2)
                 axis = np.where(entry > t_near, np.int8(k), axis)
                 t_near = np.maximum(t_near, entry)
@@ -152,7 +154,7 @@ class StreetRenderer:
             dx[win] ** 2 + dy[win] ** 2 + dz[win] ** 2)
         footprint = t / self._focal / np.maximum(cos, 0.2)
         u = np.where(ax == 0, p[1], p[0])
-        v = np.where(ax == 2, p[1], p[2] + box.half[2])
+        v = np.where(ax == 2, p[1], p[2] + half[2])
         value = self._wall(box.material, u, v, footprint, vertical=ax != 2)
         image[v0:v1, u0:u1][win] = value * _light(nx, ny, n_local[2])
         zslice[win] = t
@@ -160,13 +162,13 @@ class StreetRenderer:
     def _hit_pole(self, pole: Pole, o, d, rect, zbuf, image) -> None:
         v0, v1, u0, u1 = rect
         dx, dy, dz = (a[v0:v1, u0:u1] for a in d)
-        ox, oy = o[0] - pole.xy[0], o[1] - pole.xy[1]
+        ox, oy = float(o[0] - pole.xy[0]), float(o[1] - pole.xy[1])
         a = dx * dx + dy * dy
         b = 2.0 * (ox * dx + oy * dy)
-        disc = b * b - 4.0 * a * (ox * ox + oy * oy - pole.radius ** 2)
+        disc = b * b - 4.0 * a * (ox * ox + oy * oy - float(pole.radius) ** 2)
         with np.errstate(invalid="ignore", divide="ignore"):
             t = (-b - np.sqrt(disc)) / (2.0 * a)
-        z = o[2] + t * dz
+        z = float(o[2]) + t * dz
         zslice = zbuf[v0:v1, u0:u1]
         win = (disc > 0) & (t > 0) & (z >= 0) & (z <= pole.height) & (t < zslice)
         if not win.any():
@@ -205,13 +207,13 @@ class StreetRenderer:
     def _ground(self, o, d, zbuf, image) -> None:
         """The road plane z = 0: asphalt and markings, curb, paving, and dirt beyond."""
         with np.errstate(divide="ignore"):
-            t = np.where(d[2] < -1e-6, -o[2] / d[2], np.inf).astype(np.float32)
+            t = np.where(d[2] < -1e-6, -float(o[2]) / d[2], np.inf).astype(np.float32)
         win = (t < zbuf) & (t < FAR)
         if not win.any():
             return
         t = t[win]
         dx, dy, dz = d[0][win], d[1][win], d[2][win]
-        x, y = o[0] + t * dx, o[1] + t * dy
+        x, y = float(o[0]) + t * dx, float(o[1]) + t * dy
         cos = np.abs(dz) / np.sqrt(dx * dx + dy * dy + dz * dz)
         footprint = t / self._focal / np.maximum(cos, 0.05)
         image[win] = self._ground_albedo(x, y, footprint) * _light(0.0, 0.0, 1.0)
