@@ -6,7 +6,9 @@ of a frame depend on that frame only, so they are the per-frame features that th
 """
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
 import logging
 import warnings
 from dataclasses import dataclass
@@ -64,9 +66,12 @@ def load_loftr(pretrained: str, weights: str, threshold: float):
             raise LoftrError(f"{weights}: does not fit kornia's LoFTR "
                              f"({str(exc).splitlines()[0]})") from None
         return model.eval()
+    log.info("LoFTR '%s': loading kornia's pretrained weights (downloaded once, then cached)",
+             pretrained)
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # kornia warns once per retry; one error says it all
+        # kornia warns and torch.hub prints a line per retry; offline, one error says it all
+        with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
+            warnings.simplefilter("ignore")
             return KF.LoFTR(pretrained=pretrained, config=config).eval()
     except (RuntimeError, OSError, ValueError) as exc:
         raise LoftrError(
