@@ -42,6 +42,9 @@ def test_solve_gives_a_pose_with_timings_and_inliers(tmp_path, pair):
     assert set(est.timing_ms) == {"graph", "network", "pose"}
     regression = NetworkSolver(model=f"{untrained(tmp_path)}/regression")
     assert regression.solve(pair.matches, pair.K0, pair.K1).inliers.all()
+    finished = NetworkSolver(model=f"{untrained(tmp_path)}/nullspace+magsac")
+    est = finished.solve(pair.matches, pair.K0, pair.K1)
+    assert est.ok and "magsac" in est.timing_ms and est.scale is not None
 
 
 def test_bad_input_is_a_failure_not_an_exception(tmp_path, pair):
@@ -58,7 +61,7 @@ def test_bad_input_is_a_failure_not_an_exception(tmp_path, pair):
 def test_model_names_resolve_or_say_what_exists(tmp_path):
     path = untrained(tmp_path, head="regression")
     assert resolve_model(str(path)) == (path, "regression")
-    with pytest.raises(NetworkSolverError, match="trained with heads regression, not 'nullspace'"):
+    with pytest.raises(NetworkSolverError, match="offers heads regression, not 'nullspace'"):
         resolve_model(f"{path}/nullspace")
     with pytest.raises(NetworkSolverError, match=r"no such network model 'nope/nullspace' \(available: "):
         resolve_model("nope/nullspace")
@@ -75,7 +78,8 @@ def test_the_shipped_default_model_solves_easy_pairs():
     """The default shipped weights on fresh simulated pairs (seed never trained on), 30% outliers:
     the median max(DRE, DTE) of 6 pairs stays within a few degrees."""
     from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
-    assert "gcn3gat/nullspace" in available_models()
+    assert {"gcn3gat/regression", "gcn3gat/nullspace", "gcn3gat/nullspace+magsac"} <= set(
+        available_models())
     solver = NetworkSolver()
     sim = make_simulator(SimulatorConfig(n_matches=1000))
     errors = []

@@ -5,8 +5,15 @@
 (timed ``pose``). It never raises: any failure is a ``PoseEstimate.failure``.
 
 Shipped models live in ``epigraph_vo/models/<architecture>.pt``; a model is named
-``ARCHITECTURE/HEAD`` (``gcn3gat/nullspace``). A checkpoint trained with the nullspace head holds
-the regression head too, so it offers both names. A path to a ``.pt`` file also names a model.
+``ARCHITECTURE/HEAD``. A checkpoint trained with the nullspace head holds the regression head too,
+so it offers three names:
+
+- ``.../regression``: the paper's head, ``q`` and ``t`` regressed from the pooled graph;
+- ``.../nullspace``: the weighted eight-point solve of the per-node inlier weights;
+- ``.../nullspace+magsac``: the nodes that head keeps (weight > 0.5), finished by OpenCV's
+  MAGSAC++ (as Yi et al. 2018 report "ours + RANSAC"): the network prunes, MAGSAC++ is precise.
+
+The magnitude of ``t`` always comes from the regression head. A ``.pt`` path also names a model.
 """
 from __future__ import annotations
 
@@ -24,20 +31,25 @@ log = logging.getLogger(__name__)
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 DEFAULT_MODEL = "gcn3gat/nullspace"  # best validation error of the shipped models (MODEL_CARD.md)
+HEAD_NAMES = ("regression", "nullspace", "nullspace+magsac")
+FINISHED = "nullspace+magsac"
 
 
 class NetworkSolverError(EpigraphError):
     """A model name or checkpoint that does not resolve to shipped or given weights."""
 
 
-def _heads_of(path: Path) -> tuple[str, ...]:
+def _trained_head(path: Path) -> str:
     from epigraph_vo.network.checkpoint import read_checkpoint
-    head = read_checkpoint(path)["head"]
-    return ("regression", "nullspace") if head == "nullspace" else ("regression",)
+    return read_checkpoint(path)["head"]
+
+
+def _heads_of(path: Path) -> tuple[str, ...]:
+    return HEAD_NAMES if _trained_head(path) == "nullspace" else ("regression",)
 
 
 def available_models(models_dir: Path = MODELS_DIR) -> list[str]:
-    """``ARCHITECTURE/HEAD`` names of the shipped weights, sorted."""
+    """``ARCHITECTURE/HEAD`` names of the shipped weights, sorted by file."""
     names = []
     for path in sorted(Path(models_dir).glob("*.pt")):
         names += [f"{path.stem}/{head}" for head in _heads_of(path)]
@@ -48,16 +60,17 @@ def resolve_model(name: str, models_dir: Path = MODELS_DIR) -> tuple[Path, str]:
     """``(checkpoint path, head)`` of a model name (empty = :data:`DEFAULT_MODEL`), an
     architecture alone (its checkpoint's own head) or a ``.pt`` path (``PATH[/HEAD]`` too)."""
     name = name or DEFAULT_MODEL
-    stem, _, head = name.rpartition("/") if name.endswith(("/regression", "/nullspace")) \
-        else (name, "", "")
+    stem, head = name, ""
+    if name.endswith(tuple(f"/{h}" for h in HEAD_NAMES)):
+        stem, _, head = name.rpartition("/")
     path = Path(stem) if stem.endswith(".pt") else Path(models_dir) / f"{stem}.pt"
     if not path.is_file():
         known = ", ".join(available_models(models_dir)) or "none shipped"
         raise NetworkSolverError(f"{path}: no such network model '{name}' (available: {known})")
     heads = _heads_of(path)
-    head = head or heads[-1]
+    head = head or _trained_head(path)
     if head not in heads:
-        raise NetworkSolverError(f"{path}: trained with heads {', '.join(heads)}, not '{head}'")
+        raise NetworkSolverError(f"{path}: offers heads {', '.join(heads)}, not '{head}'")
     return path, head
 
 
@@ -67,12 +80,14 @@ class NetworkSolver(RelativePoseSolver):
     model: a name for :func:`resolve_model`; graph_cfg: graph settings, default the ones the
     checkpoint was trained with (a network should see graphs built as in its training);
     device: ``cpu``, ``cuda``... (``auto`` picks CUDA where available); num_threads: torch CPU
-    threads (0 = leave torch's setting).
+    threads (0 = leave torch's setting); threshold_px, confidence: MAGSAC++'s, for the
+    ``nullspace+magsac`` head.
     """
 
     name = "network"
 
-    def __init__(self, model: str = "", graph_cfg=None, device: str = "cpu", num_threads: int = 0):
+    def __init__(self, model: str = "", graph_cfg=None, device: str = "cpu", num_threads: int = 0,
+                 threshold_px: float = 1.0, confidence: float = 0.999):
         import torch
 
         from epigraph_vo.network.checkpoint import load_network
@@ -85,6 +100,10 @@ class NetworkSolver(RelativePoseSolver):
         self.model, ckpt = load_network(path, device)
         self.device, self.model_name = device, f"{Path(path).stem}/{self.head}"
         self.graph_cfg = graph_cfg if graph_cfg is not None else _trained_graph(ckpt, path)
+        self.finisher = None
+        if self.head == FINISHED:
+            from epigraph_vo.solvers.classical import MagsacSolver
+            self.finisher = MagsacSolver(threshold_px, confidence)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -120,9 +139,11 @@ class NetworkSolver(RelativePoseSolver):
             out = self.model(graph.data)
         timing["network"] = _ms_since(tic)
         tic = time.perf_counter()
-        pose = head_poses(out, graph.data, self.head)[0]
+        pose = head_poses(out, graph.data, "regression" if self.head == "regression"
+                          else "nullspace")[0]
         timing["pose"] = _ms_since(tic)
-        return self._estimate(pose, graph, len(matches), timing)
+        estimate = self._estimate(pose, graph, len(matches), timing)
+        return self._finish(estimate, matches, K0, K1) if self.finisher else estimate
 
     @staticmethod
     def _estimate(pose, graph, n: int, timing: dict) -> PoseEstimate:
@@ -133,6 +154,21 @@ class NetworkSolver(RelativePoseSolver):
         message = f"graph fallback: {graph.fallback}" if graph.fallback else ""
         return PoseEstimate(R=pose.R, t=pose.t, inliers=inliers, scale=pose.scale,
                             n_nodes=graph.n_nodes, timing_ms=timing, message=message)
+
+    def _finish(self, estimate: PoseEstimate, matches, K0, K1) -> PoseEstimate:
+        """MAGSAC++ on the matches the nullspace head keeps; its pose where it finds one."""
+        if not estimate.ok:
+            return estimate
+        keep = np.flatnonzero(estimate.inliers)
+        done = self.finisher.solve(matches.subset(keep), K0, K1)
+        estimate.timing_ms["magsac"] = done.timing_ms.get("solver", 0.0)
+        if not done.ok:  # too few kept matches for MAGSAC++: the network's own pose stands
+            estimate.message = f"kept the nullspace pose ({done.message})"
+            return estimate
+        inliers = np.zeros(len(matches), dtype=bool)
+        inliers[keep[done.inliers]] = True
+        estimate.R, estimate.t, estimate.inliers = done.R, done.t, inliers
+        return estimate
 
 
 def _ms_since(tic: float) -> float:
@@ -159,4 +195,6 @@ def _trained_graph(ckpt: dict, path):
 
 def make_network_solver(cfg) -> NetworkSolver:
     """The network solver of a :class:`epigraph_vo.config.Config` (``solver.model``)."""
-    return NetworkSolver(model=cfg.solver.model, device=cfg.matcher.device)
+    return NetworkSolver(model=cfg.solver.model, device=cfg.matcher.device,
+                         threshold_px=cfg.solver.ransac_threshold_px,
+                         confidence=cfg.solver.ransac_confidence)
