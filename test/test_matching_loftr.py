@@ -48,7 +48,8 @@ def test_resized_shape_is_a_multiple_of_8_within_the_limit():
 
 @pytest.fixture(scope="module")
 def matches(matcher, shifted_pair):
-    return matcher.match(*shifted_pair)
+    img0, img1 = shifted_pair
+    return matcher.match_frames("img0", img0, "img1", img1)
 
 
 def test_matches_are_in_original_pixels_on_the_coarse_grid(matches, shifted_pair):
@@ -74,11 +75,16 @@ def test_checkpoint_loads_strictly_into_the_same_network(checkpoint, matcher):
         assert torch.equal(a, b), name
 
 
-def test_match_cap_keeps_the_most_confident(checkpoint, shifted_pair):
-    capped = LoftrMatcher(weights=str(checkpoint), device="cpu", max_side=160, threshold=0.0,
-                          max_matches=5)
-    m = capped.match(*shifted_pair)
-    assert len(m) == 5
+def test_cached_features_and_the_cap_keep_the_most_confident(matcher, matches, shifted_pair):
+    img0, img1 = shifted_pair
+    assert set(matcher._cache) == {"img0", "img1"}
+    matcher.max_matches = 5
+    try:
+        capped = matcher.match_frames("img0", img0, "img1", img1)  # backbone maps from the cache
+    finally:
+        matcher.max_matches = 6000
+    assert len(capped) == 5
+    np.testing.assert_allclose(np.sort(capped.conf), np.sort(matches.conf)[-5:], rtol=1e-5)
 
 
 def test_unreadable_or_foreign_checkpoint_is_one_line_error(tmp_path):
