@@ -11,6 +11,7 @@ HELP = "render a procedural street sequence (KITTI odometry layout, exact ground
 log = logging.getLogger(__name__)
 
 WORKERS = min(2, os.cpu_count() or 1)  # frames are independent: one process per core
+PARALLEL_FROM = 50  # frames; below this a worker's start-up costs more than it saves
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="Gaussian sensor noise, grey levels")
     parser.add_argument("--sequence", default="00", help="sequence name XX")
     parser.add_argument("--force", action="store_true", help="replace OUT if it exists")
-    parser.add_argument("--workers", type=int, default=WORKERS, help="rendering processes")
+    parser.add_argument("--workers", type=int, default=0,
+                        help=f"rendering processes (default 0: {WORKERS} from {PARALLEL_FROM} frames, else 1)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     width, height = args.size
     sequence = StreetSequence(args.frames, seed=args.seed, width=width, height=height,
                               exposure_jitter=args.exposure_jitter, noise=args.noise)
-    seq_dir = write_kitti_sequence(args.out, sequence.frames(args.workers), name=args.sequence,
+    workers = args.workers or (WORKERS if args.frames >= PARALLEL_FROM else 1)
+    seq_dir = write_kitti_sequence(args.out, sequence.frames(workers), name=args.sequence,
                                    poses=sequence.poses, overwrite=args.force, total=len(sequence))
     log.info("wrote %d frames to %s", len(sequence), seq_dir)
     return 0
