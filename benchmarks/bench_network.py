@@ -19,7 +19,6 @@ import os
 import statistics
 import sys
 import time
-from pathlib import Path
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -34,14 +33,16 @@ def parse_args(argv=None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def median_ms(fn, items, warmup: int = 2) -> float:
+def median_ms(fn, items, warmup: int = 2, clock=time.perf_counter) -> float:
+    """Median milliseconds of ``fn(item)`` over ``items`` by ``clock`` (wall, or process CPU
+    time: the fairer figure on a shared machine, where preemption only adds wall time)."""
     for item in items[:warmup]:
         fn(item)
     times = []
     for item in items:
-        tic = time.perf_counter()
+        tic = clock()
         fn(item)
-        times.append((time.perf_counter() - tic) * 1e3)
+        times.append((clock() - tic) * 1e3)
     return statistics.median(times)
 
 
@@ -63,12 +64,13 @@ def network_row(name: str, pairs, batch: int) -> dict:
               for p in pairs]
     with torch.inference_mode():
         net = median_ms(lambda g: solver.model(g), graphs)
+        net_cpu = median_ms(lambda g: solver.model(g), graphs, clock=time.process_time)
         big = Batch.from_data_list([graphs[i % len(graphs)] for i in range(batch)])
         per_batch = median_ms(lambda b: solver.model(b), [big] * 5, warmup=1)
     solve = median_ms(lambda p: solver.solve(p.matches, p.K0, p.K1), pairs)
     path, _ = resolve_model(name)
     return {"model": name, "nodes": statistics.median(g.num_nodes for g in graphs),
-            "network_ms": net, "solve_ms": solve, "batched_pairs_s": batch / per_batch * 1e3,
+            "network_ms": net, "network_cpu_ms": net_cpu, "solve_ms": solve, "batched_pairs_s": batch / per_batch * 1e3,
             "weights_kb": os.path.getsize(path) / 1024}
 
 
@@ -86,17 +88,19 @@ def main(argv=None) -> int:
     names = available_models() if args.models == "all" else args.models.split(",")
     classical = classical_rows(pairs)
     rows = [network_row(n, pairs, args.batch) for n in names]
-    print(f"`{' '.join([Path(sys.argv[0]).name] + (argv or sys.argv[1:]))}`: {args.pairs} pairs, "
-          f"{args.matches} matches, outliers {args.outliers}, {args.threads} torch thread(s)\n")
-    print("| solver | nodes | network ms | solve ms | solve / MAGSAC | batched pairs/s "
-          f"(batch {args.batch}) | weights KB |")
-    print("|---|---|---|---|---|---|---|")
+    command = " ".join([".venv/bin/python benchmarks/bench_network.py", *(argv or sys.argv[1:])])
+    print(f"`{command}`: {args.pairs} pairs, {args.matches} matches, outliers {args.outliers}, "
+          f"{args.threads} torch thread(s)\n")
+    print("| solver | nodes | network ms (wall) | network ms (CPU) | solve ms | solve / MAGSAC | "
+          f"batched pairs/s (batch {args.batch}) | weights KB |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['model']} | {r['nodes']:.0f} | {r['network_ms']:.1f} | {r['solve_ms']:.1f} | "
+        print(f"| {r['model']} | {r['nodes']:.0f} | {r['network_ms']:.1f} | "
+              f"{r['network_cpu_ms']:.1f} | {r['solve_ms']:.1f} | "
               f"{r['solve_ms'] / classical['magsac']:.2f} | {r['batched_pairs_s']:.0f} | "
               f"{r['weights_kb']:.0f} |")
     for name, ms in classical.items():
-        print(f"| {name} (OpenCV) | - | - | {ms:.1f} | {ms / classical['magsac']:.2f} | - | - |")
+        print(f"| {name} (OpenCV) | - | - | - | {ms:.1f} | {ms / classical['magsac']:.2f} | - | - |")
     return 0
 
 

@@ -55,6 +55,9 @@ def test_resume_continues_from_the_last_epoch(tmp_path):
     train(config.load_train(write_tiny(tmp_path)), out)
     with pytest.raises(TrainError, match="holds an earlier run"):
         train(config.load_train(write_tiny(tmp_path)), out)
+    other = config.load_train(write_tiny(tmp_path, epochs=2), {"network.architecture": "gin_sumpool"})
+    with pytest.raises(TrainError, match="--resume with another network than the run's"):
+        train(other, out, resume=True)
     train(config.load_train(write_tiny(tmp_path, epochs=2)), out, resume=True)
     rows = list(csv.DictReader(open(out / "train_log.csv")))
     assert [r["epoch"] for r in rows] == ["1", "2"]

@@ -187,8 +187,12 @@ def _read_log(path: Path) -> list[dict]:
 def _resume_state(out: Path, model, optimizer) -> tuple[int, float]:
     """Load ``last.pt`` into model and optimizer: ``(next epoch, best validation loss)``."""
     ckpt = read_checkpoint(out / "last.pt")
-    model.load_state_dict(ckpt["state_dict"], strict=True)
-    optimizer.load_state_dict(ckpt["optimizer"])
+    try:
+        model.load_state_dict(ckpt["state_dict"], strict=True)
+        optimizer.load_state_dict(ckpt["optimizer"])
+    except (RuntimeError, ValueError, KeyError):
+        raise TrainError(f"{out / 'last.pt'}: --resume with another network than the run's "
+                         f"({ckpt['architecture']}/{ckpt['head']}); use its config") from None
     torch.set_rng_state(ckpt["rng"])
     return int(ckpt["epoch"]), float(ckpt["best_val_loss"])
 
