@@ -50,7 +50,7 @@
       default_rot_sigma_deg: 0.5  # relative poses given without a covariance: rotation
       default_trans_sigma_rel: 0.1  # ... and translation, as a fraction of the step length
       anchor_sigma: 1.0e-06  # prior on the oldest kept pose, m and rad (effectively fixed)
-      anchor_keyframes: 1  # oldest poses held once the window is full (2: landmarks keep scale)
+      anchor_keyframes: 2  # oldest poses held once the window is full (2: landmarks keep scale)
       min_landmarks: 3  # fewer triangulated landmarks skip the window
       min_parallax_deg: 1.0  # a landmark's two most distant rays must differ by this
       reproj_outlier_px: 3.0  # observations beyond this after a solve are rejected

@@ -238,7 +238,7 @@ class BAConfig:
     default_rot_sigma_deg: float = 0.5  # relative poses given without a covariance: rotation
     default_trans_sigma_rel: float = 0.1  # ... and translation, as a fraction of the step length
     anchor_sigma: float = 1.0e-6  # prior on the oldest kept pose, m and rad (effectively fixed)
-    anchor_keyframes: int = 1  # oldest poses held once the window is full (2: landmarks keep scale)
+    anchor_keyframes: int = 2  # oldest poses held once the window is full (2: landmarks keep scale)
     min_landmarks: int = 3  # fewer triangulated landmarks skip the window
     min_parallax_deg: float = 1.0  # a landmark's two most distant rays must differ by this
     reproj_outlier_px: float = 3.0  # observations beyond this after a solve are rejected

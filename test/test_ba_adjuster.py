@@ -102,7 +102,8 @@ def test_outlier_observations_are_rejected_and_remembered(resolve):
     bad = rng.random(scene.pixels.shape[:2]) < 0.1
     bad[0] = False
     scene.pixels[bad] += rng.choice([-1.0, 1.0], (int(bad.sum()), 2)) * 8.0
-    ba = LocalBundleAdjuster(window=6, resolve_after_rejection=resolve)
+    # one anchor: the second window re-solves the same keyframes instead of freezing two
+    ba = LocalBundleAdjuster(window=6, resolve_after_rejection=resolve, anchor_keyframes=1)
     _feed(ba, scene, scene.poses)
     result = ba.optimize()
     n_bad = int((bad & np.isfinite(scene.pixels[..., 0])).sum())
@@ -116,6 +117,27 @@ def test_outlier_observations_are_rejected_and_remembered(resolve):
     t_rel, r_err = _errors(again.poses, scene.poses)
     assert t_rel < 1e-3 and r_err < 1e-3
     assert _errors(result.poses, scene.poses)[0] > t_rel  # the outliers did pull at first
+
+
+@pytest.mark.parametrize("anchors", [1, 2])
+def test_full_sliding_window_holds_its_oldest_solved_keyframes(anchors):
+    scene = street_scene(n_keyframes=7, n_points=400, noise_px=0.5, seed=11)
+    start = perturb_poses(scene.poses, rot_deg=0.2, trans_m=0.03, rng=np.random.default_rng(12))
+    ba = LocalBundleAdjuster(window=4, anchor_keyframes=anchors)
+    for f in range(7):
+        ba.add_keyframe(f, start[f] if f < 4 else ba.pose(f - 1) @ scene.relative(f - 1, f),
+                        scene.K)
+        if f == 0:
+            continue
+        ba.add_matches(f - 1, f, *scene.matches(f - 1, f))
+        ba.add_relative_pose(f - 1, f, scene.relative(f - 1, f), LOOSE_COV)
+        before = {k: ba.pose(k) for k in ba.keyframes}
+        result = ba.optimize()
+        assert result.ok, result.skipped
+    moved = [float(np.abs(result.poses[k] - before[k]).max()) for k in ba.keyframes]
+    assert moved[0] < 1e-5  # the oldest always
+    assert (moved[1] < 1e-5) == (anchors == 2)  # the second-oldest only with two anchors
+    assert max(moved[2:]) > 1e-5
 
 
 def test_window_without_parallax_is_skipped_with_a_log_line(caplog):

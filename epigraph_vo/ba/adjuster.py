@@ -8,10 +8,12 @@ per new keyframe. Each window:
 2. triangulates them with the current poses, keeping landmarks in front of every camera and with
    enough parallax; tracks solved in the previous window start from that solution instead;
    observations more than ``gate_px`` off under these initial values are dropped (gross outliers);
-3. solves Huber projection factors + relative-pose factors (they hold the monocular scale) + a
-   strong prior on the oldest kept keyframe (it is effectively fixed: this is how the window
-   slides, no marginalization) with ``max_iterations`` of Levenberg-Marquardt: few, since each
-   keyframe is solved again in the next W - 1 windows, each starting where the last one stopped;
+3. solves Huber projection factors + relative-pose factors (the monocular scale of the first
+   windows) + a strong prior on the oldest kept keyframe, and once the window is full on the
+   second-oldest too (``anchor_keyframes``; they are effectively fixed, so the landmarks carry
+   the scale on: this is how the window slides, no marginalization) with ``max_iterations`` of
+   Levenberg-Marquardt: few, since each keyframe is solved again in the next W - 1 windows,
+   each starting where the last one stopped;
 4. rejects observations beyond ``reproj_outlier_px`` and keeps them out of later windows. The
    next window starts from this solution without them, which amortizes the re-solve that
    ``resolve_after_rejection`` would otherwise run at once.
@@ -59,7 +61,7 @@ class LocalBundleAdjuster:
                  reproj_outlier_px: float = 3.0, gate_px: float = 30.0,
                  resolve_after_rejection: bool = False,
                  max_landmarks: int = 1500, track_cell_px: float = 1.0,
-                 anchor_keyframes: int = 1):
+                 anchor_keyframes: int = 2):
         _check_positive(pixel_sigma=pixel_sigma, huber_k=huber_k, anchor_sigma=anchor_sigma,
                         relative_pose_sigma=relative_pose_sigma, track_cell_px=track_cell_px,
                         default_rot_sigma_deg=default_rot_sigma_deg, gate_px=gate_px,
@@ -92,6 +94,7 @@ class LocalBundleAdjuster:
         self._relative: dict[tuple[int, int], tuple[np.ndarray, np.ndarray | None]] = {}
         self._blocked: dict[int, set[int]] = {}  # kf id -> pixel cells rejected as outliers
         self._memory = PointMemory()  # the last window's solved points, initial values
+        self._solved: set[int] = set()  # keyframes some window has solved (anchor candidates)
         _import_solvers()
 
     # -- feeding the window -------------------------------------------------------------------
@@ -190,6 +193,7 @@ class LocalBundleAdjuster:
         if not (np.isfinite(T).all() and np.isfinite(points).all() and np.isfinite(final)):
             return self._skip("non-finite solution"), None, None
         self._poses.update({k: T[v] for v, k in enumerate(ids)})
+        self._solved.update(ids)
         self._memory.store(tracks, points, ids)
         result = BAResult(self._copy_poses(), tracks.n_tracks, len(tracks), n_rejected,
                           iterations=iterations, initial_error=initial, final_error=final)
@@ -254,16 +258,19 @@ class LocalBundleAdjuster:
         """The anchored oldest views, plus views with neither 3 observations nor a relative pose.
 
         One anchor leaves the window's scale to its relative poses (metric, from the solver).
-        With ``anchor_keyframes=2`` a full window also freezes its second-oldest pose, so the
-        landmarks carry the scale on from the solved past (less drift under Sim(3) alignment,
-        but the metric scale is then the first window's); until the window first fills, only
-        the oldest is anchored either way.
+        With ``anchor_keyframes=2`` a full window also freezes its second-oldest pose once an
+        earlier window solved it, so the landmarks carry the scale on from the solved past (less
+        drift under Sim(3) alignment; the metric scale is then the first windows' average).
         """
-        n_anchor = self.anchor_keyframes if n_views >= self.window else 1
+        ids = self.keyframes
+        full = n_views >= self.window
+        anchors = [v for v in range(min(self.anchor_keyframes, n_views - 1))
+                   if v == 0 or (full and ids[v] in self._solved)]
         seen = np.bincount(tracks.view, minlength=n_views)
         linked = {r.view_i for r in relative} | {r.view_j for r in relative}
-        loose = [v for v in range(n_anchor, n_views) if seen[v] < 3 and v not in linked]
-        return list(range(min(n_anchor, n_views - 1))) + loose
+        loose = [v for v in range(1, n_views)
+                 if v not in anchors and seen[v] < 3 and v not in linked]
+        return anchors + loose
 
     # -- bookkeeping --------------------------------------------------------------------------
 
@@ -292,6 +299,7 @@ class LocalBundleAdjuster:
         del self._poses[kf_id]
         self._K.pop(kf_id, None)
         self._blocked.pop(kf_id, None)
+        self._solved.discard(kf_id)
         self._matches = {p: m for p, m in self._matches.items() if kf_id not in p}
         self._relative = {p: r for p, r in self._relative.items() if kf_id not in p}
 
