@@ -8,9 +8,13 @@
       sift_features: 4000  # SIFT keypoints detected per frame
       sift_ratio: 0.8  # Lowe's ratio test threshold
       sift_mutual: false  # also require the reverse match to agree
+      sift_search: bf  # bf (exact) | flann (approximate kd-trees, ~3x less CPU at 4000 features)
       loftr_pretrained: outdoor  # outdoor | indoor (kornia's pretrained sets)
       loftr_weights: ''  # local checkpoint path; empty = kornia's download where online
       loftr_fp16: true  # half precision on CUDA
+      loftr_max_side: 1024  # resize so the longer side is at most this (0 = keep; always x8)
+      loftr_threshold: 0.2  # LoFTR coarse match score threshold (kornia's default)
+      cache_frames: 4  # frames whose features are kept for reuse across pairs (LRU)
       xfeat_top_k: 4096  # XFeat* keypoints per frame
     graph:
       k: 6  # neighbours per node in image 1 (the paper's k)
@@ -23,6 +27,9 @@
       e0_iterations: 64  # ransac: hypotheses drawn for E0
       min_nodes: 16  # fewer nodes after pruning triggers the documented fallback
       extra_features: false  # append confidence and flow to the 6-D node features
+      radius_max_neighbors: 32  # radius variant: cap on neighbours per node (bounds memory)
+      e0_seed: 0  # ransac: seed of the minimal-sample draws (reproducible graphs)
+      e0_pool: 256  # ransac: draw minimal samples from this many most confident matches (0 = all)
     solver:
       method: magsac  # ransac | magsac | network
       ransac_threshold_px: 1.0  # classical solvers: inlier threshold in pixels

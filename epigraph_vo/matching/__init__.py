@@ -16,7 +16,8 @@ def make_matcher(cfg: MatcherConfig) -> Matcher:
     if cfg.name == "sift":
         from epigraph_vo.matching.sift import SiftMatcher
         return SiftMatcher(n_features=cfg.sift_features, ratio=cfg.sift_ratio, mutual=cfg.sift_mutual,
-                           max_matches=cfg.max_matches, cache_frames=cfg.cache_frames)
+                           max_matches=cfg.max_matches, cache_frames=cfg.cache_frames,
+                           search=cfg.sift_search)
     if cfg.name == "loftr":
         from epigraph_vo.matching.loftr import LoftrMatcher
         return LoftrMatcher(pretrained=cfg.loftr_pretrained, weights=cfg.loftr_weights,
