@@ -161,43 +161,57 @@ class LocalBundleAdjuster:
         """Steps 1-4 of the module docstring; returns ``(BAResult, graph, values)``."""
         ids = self.keyframes
         T = np.stack([self._poses[k] for k in ids]) if ids else np.zeros((0, 4, 4))
-        if len(ids) < 2:
-            return self._skip(f"fewer than 2 keyframes in the window ({len(ids)})"), None, None
-        K = np.stack([self._K[k] for k in ids])
-        if not (np.isfinite(T).all() and np.isfinite(K).all()):
-            return self._skip("non-finite keyframe pose or intrinsics"), None, None
-        tracks = build_tracks(self._pairs(ids), self.track_cell_px, self._blocked_codes(ids))
-        tracks, points, why = self._landmarks(tracks, T, K)
+        K = np.stack([self._K[k] for k in ids]) if ids else np.zeros((0, 3, 3))
+        why = _input_problem(T, K)
+        if not why:
+            tracks, points, n_total, why = self._initial_landmarks(ids, T, K)
         if why:
             return self._skip(why), None, None
-        n_total = len(tracks)
-        tracks, points = self._gate(tracks, points, T, K)
-        if tracks.n_tracks < self.min_landmarks:
-            return self._skip(f"fewer than {self.min_landmarks} landmarks within "
-                              f"{self.gate_px:g} px of the initial poses"), None, None
-        relative = self._relative_factors(ids)
         try:
-            graph, values, T, points, iterations, initial = self._solve(tracks, points, T, K,
-                                                                        relative)
-            tracks, points = self._reject(tracks, points, T, K, ids)
-            n_rejected = n_total - len(tracks)
-            if tracks.n_tracks < self.min_landmarks:
-                return self._skip(f"fewer than {self.min_landmarks} landmarks after outlier "
-                                  f"rejection ({tracks.n_tracks})"), None, None
-            if n_rejected and self.resolve_after_rejection:
-                graph, values, T, points, more, _ = self._solve(tracks, points, T, K, relative)
-                iterations += more
+            graph, values, T, points, tracks, iterations, initial = self._solve_and_reject(
+                tracks, points, T, K, ids)
         except (RuntimeError, ValueError) as exc:  # gtsam's IndeterminantLinearSystem, ...
             return self._skip(f"gtsam: {(str(exc).strip().splitlines() or ['?'])[0]}"), None, None
+        if graph is None:
+            return self._skip(f"fewer than {self.min_landmarks} landmarks after outlier "
+                              f"rejection ({tracks.n_tracks})"), None, None
         final = float(graph.error(values))
         if not (np.isfinite(T).all() and np.isfinite(points).all() and np.isfinite(final)):
             return self._skip("non-finite solution"), None, None
         self._poses.update({k: T[v] for v, k in enumerate(ids)})
         self._solved.update(ids)
         self._memory.store(tracks, points, ids)
-        result = BAResult(self._copy_poses(), tracks.n_tracks, len(tracks), n_rejected,
+        result = BAResult(self._copy_poses(), tracks.n_tracks, len(tracks), n_total - len(tracks),
                           iterations=iterations, initial_error=initial, final_error=final)
         return result, graph, values
+
+    def _initial_landmarks(self, ids: list[int], T: np.ndarray, K: np.ndarray):
+        """Steps 1-2: ``(tracks, points, observations before the gate, why skipped or "")``."""
+        tracks = build_tracks(self._pairs(ids), self.track_cell_px, self._blocked_codes(ids))
+        tracks, points, why = self._landmarks(tracks, T, K)
+        if why:
+            return tracks, points, 0, why
+        n_total = len(tracks)
+        tracks, points = self._gate(tracks, points, T, K)
+        if tracks.n_tracks < self.min_landmarks:
+            why = (f"fewer than {self.min_landmarks} landmarks within {self.gate_px:g} px of "
+                   f"the initial poses")
+        return tracks, points, n_total, why
+
+    def _solve_and_reject(self, tracks: Tracks, points: np.ndarray, T: np.ndarray,
+                          K: np.ndarray, ids: list[int]):
+        """Steps 3-4; ``graph`` is None when too few landmarks survive the rejection."""
+        relative = self._relative_factors(ids)
+        graph, values, T, points, iterations, initial = self._solve(tracks, points, T, K,
+                                                                    relative)
+        n_before = len(tracks)
+        tracks, points = self._reject(tracks, points, T, K, ids)
+        if tracks.n_tracks < self.min_landmarks:
+            return None, None, T, points, tracks, iterations, initial
+        if len(tracks) < n_before and self.resolve_after_rejection:
+            graph, values, T, points, more, _ = self._solve(tracks, points, T, K, relative)
+            iterations += more
+        return graph, values, T, points, tracks, iterations, initial
 
     def _landmarks(self, tracks: Tracks, T: np.ndarray, K: np.ndarray):
         """Triangulated landmarks that pass cheirality and parallax, longest tracks first."""
@@ -308,6 +322,15 @@ class LocalBundleAdjuster:
 
     def _skip(self, why: str) -> BAResult:
         return BAResult(self._copy_poses(), skipped=why)
+
+
+def _input_problem(T: np.ndarray, K: np.ndarray) -> str:
+    """Why the window's inputs cannot be solved, or ``""``."""
+    if len(T) < 2:
+        return f"fewer than 2 keyframes in the window ({len(T)})"
+    if not (np.isfinite(T).all() and np.isfinite(K).all()):
+        return "non-finite keyframe pose or intrinsics"
+    return ""
 
 
 def _import_solvers() -> None:
