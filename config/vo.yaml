@@ -35,6 +35,19 @@
       ransac_threshold_px: 1.0  # classical solvers: inlier threshold in pixels
       ransac_confidence: 0.999  # classical solvers: RANSAC confidence
       model: ''  # network: shipped model name; empty = the benchmark winner
+    odometry:
+      keyframe_buffer: 10  # keyframes kept (the BA window reads from them)
+      kf_min_parallax_px: 12.0  # new keyframe once the median inlier flow exceeds this
+      kf_min_inlier_ratio: 0.5  # ... or once inliers fall below this share of the keyframe's
+      kf_max_gap: 5  # ... or after this many frames since the keyframe
+      min_matches: 30  # fewer matches than this means tracking is lost for the frame
+      min_inliers: 20  # fewer solver inliers than this means tracking is lost
+      scale_policy: regressed  # regressed (network) | ground_plane | constant_speed | external
+      speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
+      camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)
+      sigma_rot_deg: 0.5  # 1-sigma rotation noise of a relative pose with 100 inliers
+      sigma_trans_rel: 0.1  # 1-sigma translation noise, as a fraction of the step length
+      lost_sigma: 1000.0  # 1-sigma (m, rad) reported while tracking is lost
     ros:
       image_topic: camera/image_raw
       camera_info_topic: camera/camera_info

@@ -76,12 +76,37 @@ def test_reset_starts_again_at_the_origin(street):
 
 
 def test_scale_policies():
-    assert ScalePolicy("regressed", 10.0).length(2.5, 0.1) == 2.5
-    assert ScalePolicy("regressed", 10.0).length(None, 0.1) == pytest.approx(1.0)
-    assert ScalePolicy("constant_speed", 8.0).length(2.5, 0.5) == pytest.approx(4.0)
+    regressed = ScalePolicy("regressed", 10.0)
+    assert regressed.length(0.1) == pytest.approx(1.0)  # no measurement yet: the prior speed
+    assert regressed.length(0.1, regressed=2.5) == 2.5
+    assert regressed.length(0.2) == pytest.approx(5.0)  # then the last measured speed, 25 m/s
+    assert ScalePolicy("constant_speed", 8.0).length(0.5, regressed=2.5) == pytest.approx(4.0)
     ext = ScalePolicy("external", 8.0)
-    assert ext.length(None, 0.5) == pytest.approx(4.0)
+    assert ext.length(0.5) == pytest.approx(4.0)
     ext.set_external_speed(-3.0)
-    assert ext.length(None, 0.5) == pytest.approx(1.5)
+    assert ext.length(0.5) == pytest.approx(1.5)
+    ground = ScalePolicy("ground_plane", 10.0, camera_height_m=1.65)
+    assert ground.length(0.1, ground_height=1.65 / 0.8) == pytest.approx(0.8)
     with pytest.raises(ScaleError):
         ScalePolicy("magic", 1.0)
+
+
+def test_ground_height_recovers_the_road_below_a_pitched_camera():
+    """Road points 1.65 m below a slightly pitched camera, seen after 1.2 m forward: with the
+    unit-length translation the road is 1.65 / 1.2 below the camera."""
+    from epigraph_vo.geometry import invert, make_pose, so3_exp
+    from epigraph_vo.odometry.scale import ground_height_unit
+
+    rng = np.random.default_rng(0)
+    pitch = so3_exp([np.radians(2.0), 0, 0])
+    road = np.column_stack([rng.uniform(-5, 5, 300), np.full(300, 1.65), rng.uniform(4, 30, 300)])
+    clutter = np.column_stack([rng.uniform(-8, 8, 150), rng.uniform(-3, 1.0, 150), rng.uniform(5, 40, 150)])
+    X1 = np.vstack([road, clutter]) @ pitch.T  # points in the pitched camera 1
+    T_rel = make_pose(so3_exp([0, np.radians(1.0), 0]), [0.05, 0.0, 1.2])
+    T21 = invert(T_rel)
+    X2 = X1 @ T21[:3, :3].T + T21[:3, 3]
+    x1, x2 = X1 / X1[:, 2:3], X2 / X2[:, 2:3]
+    t = T21[:3, 3] / np.linalg.norm(T21[:3, 3])
+    h = ground_height_unit(x1, x2, T21[:3, :3], t)
+    assert h == pytest.approx(1.65 / np.linalg.norm(T21[:3, 3]), rel=1e-3)  # distance: rotation-free
+    assert ground_height_unit(x1[:5], x2[:5], T21[:3, :3], t) is None  # too few points

@@ -54,7 +54,7 @@ class VisualOdometry:
         self.solver = solver if solver is not None else make_solver(config)
         self.keyframes = KeyframeBuffer(odo.keyframe_buffer)
         self.policy = KeyframePolicy(odo.kf_min_parallax_px, odo.kf_min_inlier_ratio, odo.kf_max_gap)
-        self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps)
+        self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps, odo.camera_height_m)
         if mapper is None and config.ba.enabled:
             mapper = LocalMapper(config.ba, asynchronous=False)
         self.mapper = mapper
@@ -66,6 +66,7 @@ class VisualOdometry:
         """Forget all state: the next frame starts a new trajectory at the identity."""
         self.keyframes.clear()
         self.matcher.clear()
+        self.scale.reset()
         self._frame_id = 0
         self._last_stamp: float | None = None
         self._last_T = np.eye(4)
@@ -133,7 +134,8 @@ class VisualOdometry:
 
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
-        length = 0.0 if parallax < STATIONARY_FLOW_PX else self.scale.length(estimate.scale, stamp - kf.stamp)
+        length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate,
+                                                                         stamp - kf.stamp)
         T_rel = relative_pose_with_length(estimate.R, estimate.t, length)
         T = kf.T_odom_cam @ T_rel
         cov = kf.covariance + self._step_covariance(kf.T_odom_cam, length, n_inliers)
@@ -166,6 +168,18 @@ class VisualOdometry:
         return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
 
     # -- helpers -------------------------------------------------------------------------------
+
+    def _length(self, matches, inl, K0, K1, estimate, dt: float) -> float:
+        """Metric length of the step (the scale policy), with the road height where it is asked for."""
+        height = None
+        if self.scale.policy == "ground_plane":
+            from epigraph_vo.geometry import normalize_points
+            from epigraph_vo.odometry.scale import ground_height_unit
+
+            x1 = normalize_points(matches.kpts0[inl], K0)
+            x2 = normalize_points(matches.kpts1[inl], K1)
+            height = ground_height_unit(x1, x2, estimate.R, estimate.t, rng=np.random.default_rng(self._frame_id))
+        return self.scale.length(dt, regressed=estimate.scale, ground_height=height)
 
     def _add_keyframe(self, kf: Keyframe) -> None:
         self.keyframes.add(kf)
