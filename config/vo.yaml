@@ -8,7 +8,7 @@
       sift_features: 4000  # SIFT keypoints detected per frame
       sift_ratio: 0.8  # Lowe's ratio test threshold
       sift_mutual: false  # also require the reverse match to agree
-      sift_search: bf  # bf (exact) | flann (approximate kd-trees, ~3x less CPU at 4000 features)
+      sift_search: bf  # bf (exact) | flann (approximate kd-trees: pays off at thousands of keypoints)
       loftr_pretrained: outdoor  # outdoor | indoor (kornia's pretrained sets)
       loftr_weights: ''  # local checkpoint path; empty = kornia's download where online
       loftr_fp16: true  # half precision on CUDA

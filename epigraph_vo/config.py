@@ -37,7 +37,7 @@ class MatcherConfig:
     sift_features: int = 4000  # SIFT keypoints detected per frame
     sift_ratio: float = 0.8  # Lowe's ratio test threshold
     sift_mutual: bool = False  # also require the reverse match to agree
-    sift_search: str = "bf"  # bf (exact) | flann (approximate kd-trees, ~3x less CPU at 4000 features)
+    sift_search: str = "bf"  # bf (exact) | flann (approximate kd-trees: pays off at thousands of keypoints)
     loftr_pretrained: str = "outdoor"  # outdoor | indoor (kornia's pretrained sets)
     loftr_weights: str = ""  # local checkpoint path; empty = kornia's download where online
     loftr_fp16: bool = True  # half precision on CUDA

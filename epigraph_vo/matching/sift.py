@@ -21,7 +21,8 @@ SEARCHES = ("bf", "flann")
 
 def _sift_and_search(n_features: int, search: str):
     """``cv2.SIFT`` and the descriptor search: exact brute force, or FLANN's randomized kd-trees
-    (approximate, about 3x less CPU at 4000 features with the same matches to within 0.2 %)."""
+    (approximate: 98-99 % of its matches are the exact ones; it costs less only when frames have
+    thousands of keypoints, see docs/BENCHMARKS.md)."""
     import cv2
     if search not in SEARCHES:
         raise MatchingError(f"unknown matcher.sift_search '{search}' (known: {', '.join(SEARCHES)})")
