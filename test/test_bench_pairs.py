@@ -10,7 +10,7 @@ from epigraph_vo.evaluation.pair_benchmark import (BenchmarkError, PairErrors, s
                                                    summarize)
 
 KEYS = {"group", "method", "pairs", "median_dre_deg", "median_dte_deg", "median_max_deg",
-        "success_rate", "failures", "ms_per_pair", "auc5", "auc10", "auc20"}
+        "success_rate", "failures", "ms_per_pair", "cpu_ms_per_pair", "auc5", "auc10", "auc20"}
 
 
 def test_tiny_run_prints_a_table_and_json(capsys):
@@ -44,12 +44,12 @@ def test_same_seed_same_pairs_for_every_solver_and_run(capsys):
 
 def test_failures_score_as_misses():
     errors = PairErrors(dre=np.array([1.0, 2.0, np.nan]), dte=np.array([3.0, 10.0, np.nan]),
-                        ms=np.array([1.0, 2.0, 3.0]))
+                        ms=np.array([1.0, 2.0, 3.0]), cpu_ms=np.array([1.0, 1.0, 1.0]))
     s = summarize(errors)
     assert s["failures"] == 1 and s["pairs"] == 3
     assert s["median_max_deg"] == 10.0 and s["median_dre_deg"] == 2.0
     assert s["success_rate"] == pytest.approx(1 / 3)
-    assert s["ms_per_pair"] == pytest.approx(2.0)
+    assert s["ms_per_pair"] == pytest.approx(2.0) and s["cpu_ms_per_pair"] == pytest.approx(1.0)
     # one pair at 3 deg among three, SuperGlue's trapezoid: recall rises linearly to 1/3 at 3 deg,
     # then stays: AUC@5 = (3 / 2 + 2) (1/3) / 5
     assert s["auc5"] == pytest.approx(7 / 30)
@@ -63,6 +63,9 @@ def test_bad_selections_are_one_line_errors(capsys):
 
 
 def test_all_means_the_baselines_then_every_shipped_model():
-    from epigraph_vo.evaluation.pair_benchmark import network_models
-    names = list(select_solvers(Config(), "all"))
-    assert names == ["ransac", "magsac", *network_models()]
+    from epigraph_vo.evaluation.pair_benchmark import benchmark_names, network_models
+    from epigraph_vo.network.solver import MODELS_DIR
+    assert benchmark_names("all") == ["ransac", "magsac", *network_models()]
+    for path in MODELS_DIR.glob("*.pt"):  # every shipped checkpoint offers at least one head
+        assert any(name.startswith(f"{path.stem}/") for name in network_models())
+    assert benchmark_names(" magsac, gcn3gat/nullspace ") == ["magsac", "gcn3gat/nullspace"]

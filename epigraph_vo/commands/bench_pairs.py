@@ -50,11 +50,11 @@ def run(args) -> int:
     from epigraph_vo.data.simulator import make_simulator
     from epigraph_vo.evaluation.pair_benchmark import markdown_table, run_benchmark, select_solvers
 
+    ratios = _ratios(args.outliers)  # cheap checks before any model is loaded
     cfg = config.load(args.config)
     sim_cfg = config.SimulatorConfig()
-    solvers = select_solvers(cfg, args.models)
     sim = make_simulator(sim_cfg)
-    ratios = _ratios(args.outliers)
+    solvers = select_solvers(cfg, args.models)
     # One stream for all ratios: the same motions and scenes at every ratio, only the outliers
     # change; and the same matches for every solver and every run.
     groups = {f"{r:g}": _LazyPairs(sim, args.seed, args.pairs, r) for r in ratios}

@@ -40,19 +40,24 @@ def network_models() -> list[str]:
     return available_models()
 
 
-def select_solvers(cfg, models: str = "all") -> dict[str, object]:
-    """Solvers by name from the registry: ``"all"`` (the classical ones, then every shipped
-    network model and head) or a comma-separated list of ``ransac``, ``magsac``, ``MODEL/HEAD``.
-
-    cfg: the :class:`epigraph_vo.config.Config` whose solver and graph settings they use.
-    """
+def benchmark_names(models: str = "all") -> list[str]:
+    """``"all"`` (the classical solvers, then every shipped network model and head) or the names
+    of a comma-separated list (``ransac``, ``magsac``, ``MODEL/HEAD``, a checkpoint path)."""
     names = [*CLASSICAL, *network_models()] if models == "all" else [
         m.strip() for m in models.split(",") if m.strip()]
     if not names:
         raise BenchmarkError(f"--models: no solver named in '{models}'")
+    return names
+
+
+def select_solvers(cfg, models: str = "all") -> dict[str, object]:
+    """The solvers of :func:`benchmark_names` from the registry, by name.
+
+    cfg: the :class:`epigraph_vo.config.Config` whose solver and graph settings they use.
+    """
     from epigraph_vo.solvers import make_solver
     out = {}
-    for name in names:
+    for name in benchmark_names(models):
         if name in CLASSICAL:
             out[name] = make_solver(cfg, name)
         else:  # a network model: ARCHITECTURE/HEAD or a checkpoint path
@@ -64,11 +69,13 @@ def select_solvers(cfg, models: str = "all") -> dict[str, object]:
 @dataclass
 class PairErrors:
     """Per pair: rotation error ``dre [M]`` and translation-direction error ``dte [M]`` (degrees,
-    NaN where the solver failed) and solve time ``ms [M]`` (milliseconds, wall clock)."""
+    NaN where the solver failed), solve time ``ms [M]`` (milliseconds, wall clock) and
+    ``cpu_ms [M]`` (the process's CPU time over all its threads, fairer on a shared machine)."""
 
     dre: np.ndarray
     dte: np.ndarray
     ms: np.ndarray
+    cpu_ms: np.ndarray
 
     @property
     def pose_error(self) -> np.ndarray:
@@ -77,10 +84,10 @@ class PairErrors:
 
 
 def solve_timed(solver, sample: PairSample):
-    """``(PoseEstimate, milliseconds)`` of one ``solver.solve`` on the sample's matches."""
-    start = time.perf_counter()
+    """``(PoseEstimate, wall ms, CPU ms)`` of one ``solver.solve`` on the sample's matches."""
+    wall, cpu = time.perf_counter(), time.process_time()
     est = solver.solve(sample.matches, sample.K0, sample.K1)
-    return est, 1000.0 * (time.perf_counter() - start)
+    return est, 1000.0 * (time.perf_counter() - wall), 1000.0 * (time.process_time() - cpu)
 
 
 def pose_errors(sample: PairSample, est) -> tuple[float, float]:
@@ -92,19 +99,21 @@ def pose_errors(sample: PairSample, est) -> tuple[float, float]:
 
 def summarize(errors: PairErrors) -> dict:
     """The table's figures: medians (degrees), success rate and AUCs (fractions), ms per pair."""
+    if len(errors.ms) == 0:
+        raise BenchmarkError("no pairs to summarize")
     fill = lambda a: np.where(np.isnan(a), FAILED_DEG, a)  # noqa: E731
-    aucs = pose_auc(errors.pose_error, AUC_THRESHOLDS_DEG)
+    worst = fill(errors.pose_error)
     out = {
         "pairs": int(len(errors.ms)),
-        "median_dre_deg": float(np.median(fill(errors.dre))) if len(errors.ms) else float("nan"),
-        "median_dte_deg": float(np.median(fill(errors.dte))) if len(errors.ms) else float("nan"),
-        "median_max_deg": (float(np.median(fill(errors.pose_error))) if len(errors.ms)
-                           else float("nan")),
-        "success_rate": float(np.mean(fill(errors.pose_error) < SUCCESS_DEG)) if len(errors.ms)
-        else 0.0,
+        "median_dre_deg": float(np.median(fill(errors.dre))),
+        "median_dte_deg": float(np.median(fill(errors.dte))),
+        "median_max_deg": float(np.median(worst)),
+        "success_rate": float(np.mean(worst < SUCCESS_DEG)),
         "failures": int(np.isnan(errors.pose_error).sum()),
-        "ms_per_pair": float(np.mean(errors.ms)) if len(errors.ms) else float("nan"),
+        "ms_per_pair": float(np.mean(errors.ms)),
+        "cpu_ms_per_pair": float(np.mean(errors.cpu_ms)),
     }
+    aucs = pose_auc(errors.pose_error, AUC_THRESHOLDS_DEG)
     out.update({f"auc{t}": a for t, a in zip(AUC_THRESHOLDS_DEG, aucs)})
     return out
 
@@ -119,38 +128,37 @@ def run_benchmark(solvers: Mapping[str, object], groups: Mapping[str, Iterable[P
     """
     rows, warm = [], False
     for group, samples in groups.items():
-        acc = {name: ([], [], []) for name in solvers}
+        acc = {name: [] for name in solvers}
         for sample in samples:
             if not warm:
                 for solver in solvers.values():
                     solver.solve(sample.matches, sample.K0, sample.K1)
                 warm = True
             for name, solver in solvers.items():
-                est, ms = solve_timed(solver, sample)
-                dre, dte = pose_errors(sample, est)
-                for lst, v in zip(acc[name], (dre, dte, ms)):
-                    lst.append(v)
+                est, ms, cpu_ms = solve_timed(solver, sample)
+                acc[name].append((*pose_errors(sample, est), ms, cpu_ms))
             if progress:
                 progress(1)
-        for name, (dre, dte, ms) in acc.items():
-            errs = PairErrors(np.array(dre, float), np.array(dte, float), np.array(ms, float))
-            rows.append({"group": group, "method": name, **summarize(errs)})
+        for name, per_pair in acc.items():
+            columns = np.array(per_pair, dtype=float).reshape(-1, 4).T
+            rows.append({"group": group, "method": name, **summarize(PairErrors(*columns))})
     return rows
 
 
 def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
     """Rows of :func:`run_benchmark` as a markdown table (degrees, percent, milliseconds)."""
     head = (f"| {group_label} | method | median DRE (deg) | median DTE (deg) | success (%) | "
-            "AUC@5 | AUC@10 | AUC@20 | ms/pair | failed |")
-    lines = [head, "|" + "---|" * 10]
+            "AUC@5 | AUC@10 | AUC@20 | ms/pair | CPU ms/pair | failed |")
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         lines.append(
             f"| {r['group']} | {r['method']} | {r['median_dre_deg']:.2f} | "
             f"{r['median_dte_deg']:.2f} | {100 * r['success_rate']:.1f} | {r['auc5']:.3f} | "
-            f"{r['auc10']:.3f} | {r['auc20']:.3f} | {r['ms_per_pair']:.1f} | {r['failures']} |")
+            f"{r['auc10']:.3f} | {r['auc20']:.3f} | {r['ms_per_pair']:.1f} | "
+            f"{r['cpu_ms_per_pair']:.1f} | {r['failures']} |")
     return "\n".join(lines)
 
 
-__all__ = ["BenchmarkError", "network_models", "select_solvers", "PairErrors", "solve_timed",
+__all__ = ["BenchmarkError", "network_models", "benchmark_names", "select_solvers", "PairErrors", "solve_timed",
            "pose_errors", "summarize", "run_benchmark",
            "markdown_table", "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
