@@ -159,6 +159,6 @@ def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
     return "\n".join(lines)
 
 
-__all__ = ["BenchmarkError", "network_models", "benchmark_names", "select_solvers", "PairErrors", "solve_timed",
-           "pose_errors", "summarize", "run_benchmark",
-           "markdown_table", "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
+__all__ = ["BenchmarkError", "network_models", "benchmark_names", "select_solvers", "PairErrors",
+           "solve_timed", "pose_errors", "summarize", "run_benchmark", "markdown_table",
+           "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
