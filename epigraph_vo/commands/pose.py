@@ -35,7 +35,8 @@ def add_arguments(parser) -> None:
                         help="camera of image 2, px (default: the same as image 1)")
     parser.add_argument("--config", help="YAML config (plain or ROS parameter file)")
     parser.add_argument("--matcher", help="matcher: sift | loftr | xfeat (default: matcher.name)")
-    parser.add_argument("--method", help="solver: ransac | magsac | network (default: solver.method)")
+    parser.add_argument("--method",
+                        help="solver: ransac | magsac | network (default: solver.method)")
     parser.add_argument("--model", help="network model ARCHITECTURE/HEAD (default: solver.model)")
     parser.add_argument("--json", action="store_true", help="end stdout with one JSON line")
 

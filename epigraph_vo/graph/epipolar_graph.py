@@ -72,7 +72,8 @@ def select_nodes(sampson: np.ndarray, tau: float, min_nodes: int) -> tuple[np.nd
 def build_epipolar_graph(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray,
                          cfg: GraphConfig, conf: np.ndarray | None = None,
                          device: str | torch.device = "cpu") -> EpipolarGraph:
-    """The epipolar graph of matches ``kpts0``, ``kpts1`` ``[N, 2]`` (pixels) of cameras ``K0``, ``K1``.
+    """The epipolar graph of matches ``kpts0``, ``kpts1`` ``[N, 2]`` (pixels) of cameras
+    ``K0``, ``K1``.
 
     ``conf [N]`` ranks matches for the eight-point ``E0`` and is an extra feature. Raises
     :class:`EpipolarGraphError` for bad shapes, non-finite values or fewer than 8 matches.

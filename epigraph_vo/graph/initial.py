@@ -1,4 +1,4 @@
-"""The initial essential matrix ``E0`` from minimal subsets, which decides the epipolar graph's nodes.
+"""The initial essential matrix ``E0`` from minimal subsets: it decides the epipolar graph's nodes.
 
 Two ways (``graph.e0_method``): the eight-point algorithm on the highest-confidence matches, or a
 short RANSAC over eight-point minimal samples scored by the Sampson distance. Points are
@@ -47,7 +47,8 @@ def _minimal_solutions(x1: np.ndarray, x2: np.ndarray, samples: np.ndarray) -> n
 
 
 def batched_sampson(E: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """Sampson distances of ``[N]`` matches under each of ``[I, 3, 3]`` matrices: ``[I, N]`` float32.
+    """Sampson distances of ``[N]`` matches under each of ``[I, 3, 3]`` matrices: ``[I, N]``
+    float32.
 
     Every term is linear in ``E``, so each is one ``[N, 9|3] x [., I]`` product, in float32:
     enough to compare with tau. Done in torch, so that the graph's k-NN that follows shares its
@@ -122,7 +123,8 @@ def initial_essential(x1: np.ndarray, x2: np.ndarray, conf: np.ndarray | None = 
     ``pool`` (ransac): draw minimal samples from the ``pool`` most confident matches (0 = all).
     """
     if method not in E0_METHODS:
-        raise InitialEssentialError(f"unknown graph.e0_method '{method}' (known: {', '.join(E0_METHODS)})")
+        raise InitialEssentialError(f"unknown graph.e0_method '{method}' "
+                                    f"(known: {', '.join(E0_METHODS)})")
     if len(x1) < SAMPLE:
         raise InitialEssentialError(f"E0 needs at least {SAMPLE} matches, got {len(x1)}")
     if method == "eight_point":

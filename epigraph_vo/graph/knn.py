@@ -28,7 +28,8 @@ class GraphEdgeError(EpigraphError):
 
 def brute_force_knn(points: torch.Tensor, k: int, queries: torch.Tensor | None = None,
                     block_elems: int = BLOCK_ELEMS):
-    """k nearest other points of ``points[queries]`` by blocked brute force: ``(idx, dist2) [Q, k]``."""
+    """k nearest other points of ``points[queries]`` by blocked brute force: ``(idx, dist2)``,
+    both ``[Q, k]``."""
     m = points.shape[0]
     queries = torch.arange(m, device=points.device) if queries is None else queries
     rows = max(1, block_elems // max(m, 1))
@@ -48,11 +49,12 @@ def brute_force_knn(points: torch.Tensor, k: int, queries: torch.Tensor | None =
 
 
 def _grid(points: torch.Tensor):
-    """A uniform grid over the points: cell size ``h``, origin ``lo``, shape ``(gx, gy)``, cells ``[M, 2]``."""
+    """A uniform grid over the points: cell size ``h``, origin ``lo``, shape ``(gx, gy)`` and
+    each point's cell ``[M, 2]``."""
     lo, hi = points.min(0).values, points.max(0).values
     extent = (hi - lo).clamp_min(1e-9)
     h = torch.sqrt(CELL_FILL * extent.prod() / points.shape[0])
-    h = torch.maximum(h, extent.max() / 4096)  # a degenerate (collinear) set must not explode the grid
+    h = torch.maximum(h, extent.max() / 4096)  # a collinear set must not explode the grid
     shape = torch.ceil(extent / h).long().clamp_min(1)
     cells = torch.minimum(((points - lo) / h).long(), shape - 1)
     return h, lo, shape, cells
@@ -104,7 +106,7 @@ def _block_positions(first: torch.Tensor, length: torch.Tensor, width: int):
 def _sorted_block_knn(ps: torch.Tensor, first: torch.Tensor, length: torch.Tensor, k: int,
                       rows: int):
     """k-NN of sorted points ``ps [M, 2]`` among their 3x3-block candidates, ``rows`` queries at
-    a time, each chunk padded only to its own widest block: ``(sorted idx [M, k], dist2 [M, k])``."""
+    a time, each chunk padded only to its own widest block: ``(sorted idx, dist2)``, ``[M, k]``."""
     m = ps.shape[0]
     total = length.sum(1)
     idx, dist = [], []
@@ -124,7 +126,8 @@ def _sorted_block_knn(ps: torch.Tensor, first: torch.Tensor, length: torch.Tenso
 
 
 def grid_knn(points: torch.Tensor, k: int, block_elems: int = BLOCK_ELEMS):
-    """Exact k nearest other points of each point: ``(idx [M, k] long, dist2 [M, k])``, nearest first.
+    """Exact k nearest other points of each point: ``(idx [M, k] long, dist2 [M, k])``, nearest
+    first.
 
     points: ``[M, 2]``; ``k`` must be < M. Grid search where it is provably exact (the k-th
     distance is within the 3x3 block around the point), brute force for the other points.
@@ -141,7 +144,8 @@ def grid_knn(points: torch.Tensor, k: int, block_elems: int = BLOCK_ELEMS):
     idx_s, dist_s = _sorted_block_knn(points[order], first[order], length[order], k, rows)
     idx, dist = torch.empty_like(idx_s), torch.empty_like(dist_s)
     idx[order], dist[order] = order[idx_s], dist_s  # back from cell order to input order
-    fix = torch.nonzero(~(dist[:, -1] <= _search_radius(points, h, lo, shape, cells) ** 2)).reshape(-1)
+    exact = dist[:, -1] <= _search_radius(points, h, lo, shape, cells) ** 2
+    fix = torch.nonzero(~exact).reshape(-1)
     if len(fix):
         idx[fix], dist[fix] = brute_force_knn(points, k, fix, block_elems)
     return idx, dist

@@ -15,7 +15,8 @@ def make_matcher(cfg: MatcherConfig) -> Matcher:
     """The matcher named by ``cfg.name`` with its plain arguments taken from ``cfg``."""
     if cfg.name == "sift":
         from epigraph_vo.matching.sift import SiftMatcher
-        return SiftMatcher(n_features=cfg.sift_features, ratio=cfg.sift_ratio, mutual=cfg.sift_mutual,
+        return SiftMatcher(n_features=cfg.sift_features, ratio=cfg.sift_ratio,
+                           mutual=cfg.sift_mutual,
                            max_matches=cfg.max_matches, cache_frames=cfg.cache_frames,
                            search=cfg.sift_search)
     if cfg.name == "loftr":

@@ -61,10 +61,12 @@ def to_gray(img: np.ndarray) -> np.ndarray:
         import cv2
         img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
     if img.ndim != 2 or min(img.shape) < 16:
-        raise MatchingError(f"expected an image [H, W] or [H, W, 3] of at least 16 px, got {img.shape}")
+        raise MatchingError(f"expected an image [H, W] or [H, W, 3] of at least 16 px, "
+                            f"got {img.shape}")
     if img.dtype != np.uint8:
         # float images in [0, 1] and 16-bit images are both common; rescale them to 8 bits
-        scale = 255.0 if img.dtype.kind == "f" and img.max() <= 1.0 else 255.0 / max(float(img.max()), 1.0)
+        unit = img.dtype.kind == "f" and img.max() <= 1.0
+        scale = 255.0 if unit else 255.0 / max(float(img.max()), 1.0)
         img = np.clip(img.astype(np.float32) * scale, 0, 255).astype(np.uint8)
     return img
 
@@ -98,7 +100,8 @@ class Matcher:
     def match_frames(self, id0: Hashable, img0: np.ndarray, id1: Hashable,
                      img1: np.ndarray) -> Matches:
         """Match two frames of a sequence; each frame's features are reused across pairs."""
-        return self._match_features(self.detect(id0, img0), self.detect(id1, img1)).top(self.max_matches)
+        matches = self._match_features(self.detect(id0, img0), self.detect(id1, img1))
+        return matches.top(self.max_matches)
 
     def match(self, img0: np.ndarray, img1: np.ndarray) -> Matches:
         """Match two images without touching the cache."""

@@ -75,8 +75,9 @@ def load_loftr(pretrained: str, weights: str, threshold: float):
             return KF.LoFTR(pretrained=pretrained, config=config).eval()
     except (RuntimeError, OSError, ValueError) as exc:
         raise LoftrError(
-            f"cannot get LoFTR '{pretrained}' weights from kornia's download ({type(exc).__name__}); "
-            f"when offline, set matcher.loftr_weights: PATH to a LoFTR checkpoint (.ckpt)") from None
+            f"cannot get LoFTR '{pretrained}' weights from kornia's download "
+            f"({type(exc).__name__}); when offline, set matcher.loftr_weights: PATH to a "
+            f"LoFTR checkpoint (.ckpt)") from None
 
 
 def _read_checkpoint(path: Path) -> dict:
@@ -115,7 +116,8 @@ class LoftrMatcher(Matcher):
         import torch
         h, w = gray.shape
         h2, w2 = resized_shape(h, w, self.max_side)
-        small = cv2.resize(gray, (w2, h2), interpolation=cv2.INTER_AREA if h2 < h else cv2.INTER_LINEAR)
+        interpolation = cv2.INTER_AREA if h2 < h else cv2.INTER_LINEAR  # area: no aliasing
+        small = cv2.resize(gray, (w2, h2), interpolation=interpolation)
         img = torch.from_numpy(small).to(self.device, torch.float32)[None, None] / 255.0
         with torch.inference_mode(), self._autocast():
             maps = self.model.extract_features(img)

@@ -23,7 +23,8 @@ def _array(data, key: str, path: Path, shape_tail: tuple) -> np.ndarray:
     a = np.asarray(data[key])
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail or a.dtype.kind not in "fiu":
         want = "[N, 2]" if shape_tail else "[N]"
-        raise MatchesFileError(f"{path}: '{key}' must be a numeric {want} array, got {a.shape} {a.dtype}")
+        raise MatchesFileError(f"{path}: '{key}' must be a numeric {want} array, "
+                               f"got {a.shape} {a.dtype}")
     if not np.isfinite(a).all():
         raise MatchesFileError(f"{path}: '{key}' contains NaN or infinite values")
     return a

@@ -10,7 +10,7 @@ from epigraph_vo.matching.base import Matcher, Matches, MatchingError
 
 @dataclass
 class SiftFeatures:
-    """kpts: ``[N, 2]`` float32 pixels ``(u, v)``; desc: ``[N, 128]`` float32 (or None when N = 0)."""
+    """kpts: ``[N, 2]`` float32 pixels ``(u, v)``; desc: ``[N, 128]`` float32 (None when N = 0)."""
 
     kpts: np.ndarray
     desc: np.ndarray | None
@@ -25,7 +25,8 @@ def _sift_and_search(n_features: int, search: str):
     thousands of keypoints, see docs/BENCHMARKS.md)."""
     import cv2
     if search not in SEARCHES:
-        raise MatchingError(f"unknown matcher.sift_search '{search}' (known: {', '.join(SEARCHES)})")
+        raise MatchingError(f"unknown matcher.sift_search '{search}' "
+                            f"(known: {', '.join(SEARCHES)})")
     if search == "bf":
         matcher = cv2.BFMatcher(cv2.NORM_L2)
     else:

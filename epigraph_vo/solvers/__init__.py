@@ -48,7 +48,8 @@ def _provided(name: str) -> SolverFactory:
 
 
 def make_solver(cfg, method: str | None = None) -> RelativePoseSolver:
-    """The solver ``method`` (default ``cfg.solver.method``) of a :class:`epigraph_vo.config.Config`."""
+    """The solver ``method`` (default ``cfg.solver.method``) of a
+    :class:`epigraph_vo.config.Config`."""
     name = method or cfg.solver.method
     if name not in _REGISTRY and name in PROVIDERS:
         _REGISTRY[name] = _provided(name)
