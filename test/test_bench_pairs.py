@@ -62,10 +62,22 @@ def test_bad_selections_are_one_line_errors(capsys):
         select_solvers(Config(), " , ")
 
 
-def test_all_means_the_baselines_then_every_shipped_model():
+def test_all_means_the_prior_and_baselines_then_every_shipped_model():
     from epigraph_vo.evaluation.pair_benchmark import benchmark_names, network_models
     from epigraph_vo.network.solver import MODELS_DIR
-    assert benchmark_names("all") == ["ransac", "magsac", *network_models()]
+    assert benchmark_names("all") == ["straight-prior", "ransac", "magsac", *network_models()]
     for path in MODELS_DIR.glob("*.pt"):  # every shipped checkpoint offers at least one head
         assert any(name.startswith(f"{path.stem}/") for name in network_models())
     assert benchmark_names(" magsac, gcn3gat/nullspace ") == ["magsac", "gcn3gat/nullspace"]
+
+
+def test_the_straight_prior_ignores_the_matches(capsys):
+    assert main(["bench-pairs", "--pairs", "3", "--outliers", "0,0.9", "--models",
+                 "straight-prior", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["results"]
+    assert rows[0]["median_max_deg"] == rows[1]["median_max_deg"]  # same motions, any outliers
+    assert rows[0]["median_max_deg"] < 10.0  # car-like motion: straight ahead is nearly right
+    assert main(["bench-pairs", "--pairs", "3", "--outliers", "0", "--models", "straight-prior",
+                 "--sim", "mode=general", "--json"]) == 0
+    general = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert general["mode"] == "general" and general["results"][0]["median_max_deg"] > 10.0

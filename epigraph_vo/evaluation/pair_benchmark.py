@@ -17,17 +17,31 @@ import numpy as np
 from epigraph_vo.data.pairs import PairSample
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.evaluation.metrics import dre_deg, dte_deg, pose_auc
+from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
 
 SUCCESS_DEG = 5.0  # a pair is solved when max(DRE, DTE) is below this
 AUC_THRESHOLDS_DEG = (5, 10, 20)
 FAILED_DEG = 180.0  # the error of a failed estimate
 CLASSICAL = ("ransac", "magsac")  # OpenCV RANSAC and USAC_MAGSAC (MAGSAC++), the baselines
+PRIOR = "straight-prior"  # the motion prior as a reference row (StraightPrior)
 
 log = logging.getLogger(__name__)
 
 
 class BenchmarkError(EpigraphError):
     """A benchmark request (outlier ratios, solver names) that cannot run."""
+
+
+class StraightPrior(RelativePoseSolver):
+    """A reference, not an estimator: it ignores the matches and answers "no rotation, straight
+    ahead" (``R = I``, camera 2 one unit along camera 1's +z, so ``t = (0, 0, -1)``). What a
+    solver scores beyond this row on car-like motion is what it takes from the matches."""
+
+    name = PRIOR
+
+    def solve(self, matches, K0, K1) -> PoseEstimate:
+        return PoseEstimate(R=np.eye(3), t=np.array([0.0, 0.0, -1.0]),
+                            inliers=np.zeros(len(matches), dtype=bool))
 
 
 def network_models() -> list[str]:
@@ -41,9 +55,10 @@ def network_models() -> list[str]:
 
 
 def benchmark_names(models: str = "all") -> list[str]:
-    """``"all"`` (the classical solvers, then every shipped network model and head) or the names
-    of a comma-separated list (``ransac``, ``magsac``, ``MODEL/HEAD``, a checkpoint path)."""
-    names = [*CLASSICAL, *network_models()] if models == "all" else [
+    """``"all"`` (the motion prior, the classical solvers, then every shipped network model and
+    head) or the names of a comma-separated list (``straight-prior``, ``ransac``, ``magsac``,
+    ``MODEL/HEAD``, a checkpoint path)."""
+    names = [PRIOR, *CLASSICAL, *network_models()] if models == "all" else [
         m.strip() for m in models.split(",") if m.strip()]
     if not names:
         raise BenchmarkError(f"--models: no solver named in '{models}'")
@@ -58,7 +73,9 @@ def select_solvers(cfg, models: str = "all") -> dict[str, object]:
     from epigraph_vo.solvers import make_solver
     out = {}
     for name in benchmark_names(models):
-        if name in CLASSICAL:
+        if name == PRIOR:
+            out[name] = StraightPrior()
+        elif name in CLASSICAL:
             out[name] = make_solver(cfg, name)
         else:  # a network model: ARCHITECTURE/HEAD or a checkpoint path
             solver_cfg = dataclasses.replace(cfg.solver, method="network", model=name)
@@ -159,6 +176,6 @@ def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
     return "\n".join(lines)
 
 
-__all__ = ["BenchmarkError", "network_models", "benchmark_names", "select_solvers", "PairErrors",
+__all__ = ["BenchmarkError", "StraightPrior", "PRIOR", "network_models", "benchmark_names", "select_solvers", "PairErrors",
            "solve_timed", "pose_errors", "summarize", "run_benchmark", "markdown_table",
            "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
