@@ -176,6 +176,6 @@ def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
     return "\n".join(lines)
 
 
-__all__ = ["BenchmarkError", "StraightPrior", "PRIOR", "network_models", "benchmark_names", "select_solvers", "PairErrors",
-           "solve_timed", "pose_errors", "summarize", "run_benchmark", "markdown_table",
-           "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
+__all__ = ["BenchmarkError", "StraightPrior", "PRIOR", "network_models", "benchmark_names",
+           "select_solvers", "PairErrors", "solve_timed", "pose_errors", "summarize",
+           "run_benchmark", "markdown_table", "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
