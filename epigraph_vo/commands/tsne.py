@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = _suite_args.suite_config(args, extra)
     frames, gt, source = _suite_args.open_source(args, cfg)
     t, pipe = cfg.tsne, cfg.pipeline
+    _suite_args.limit_torch_threads(cfg.torch_threads)
     solver = NetworkSolver(model=pipe.solver.model, device=pipe.matcher.device)
     offset = offsets_for([t.spacing], rate_hz_of(frames, None if gt is None else gt[0]))[0]
     emb = embeddings.collect_embeddings(frames, gt, make_matcher(pipe.matcher), solver, offset,
