@@ -64,7 +64,7 @@
       window: 10  # keyframes per window; the oldest kept one is held by a strong prior
       pixel_sigma: 1.0  # 1-sigma keypoint noise, px
       huber_k: 2.0  # Huber threshold on the reprojection error, px
-      max_iterations: 2  # LM iterations per window (each keyframe gets ~2W over its windows)
+      max_iterations: 1  # LM iterations per window (a keyframe gets about W over its windows)
       relative_error_tol: 0.001  # LM stops when the error falls by less than this share
       relative_pose_sigma: 1.0  # scale on the sigmas of the relative-pose factors
       default_rot_sigma_deg: 0.5  # relative poses given without a covariance: rotation

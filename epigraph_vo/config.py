@@ -234,7 +234,7 @@ class BAConfig:
     window: int = 10  # keyframes per window; the oldest kept one is held by a strong prior
     pixel_sigma: float = 1.0  # 1-sigma keypoint noise, px
     huber_k: float = 2.0  # Huber threshold on the reprojection error, px
-    max_iterations: int = 2  # LM iterations per window (each keyframe gets ~2W over its windows)
+    max_iterations: int = 1  # LM iterations per window (a keyframe gets about W over its windows)
     relative_error_tol: float = 1.0e-3  # LM stops when the error falls by less than this share
     relative_pose_sigma: float = 1.0  # scale on the sigmas of the relative-pose factors
     default_rot_sigma_deg: float = 0.5  # relative poses given without a covariance: rotation

@@ -69,7 +69,7 @@ def test_sliding_window_improves_noisy_odometry(anchors):
     scene = street_scene(n_keyframes=n, n_points=900, noise_px=1.0, seed=4)
     rng = np.random.default_rng(5)
     rels = [noisy_relative(scene.relative(f, f + 1), 0.2, 0.05, rng) for f in range(n - 1)]
-    ba = LocalBundleAdjuster(window=5, anchor_keyframes=anchors)
+    ba = LocalBundleAdjuster(window=8, anchor_keyframes=anchors)
     chained, refined, profile = [scene.poses[0]], {}, BAProfile()
     ba.add_keyframe(0, scene.poses[0], scene.K)
     for f in range(1, n):
@@ -81,7 +81,7 @@ def test_sliding_window_improves_noisy_odometry(anchors):
                 ba.add_matches(f - d, f, *scene.matches(f - d, f, 0.05, 0.8, rng))
         result = ba.optimize()
         profile.add(result)
-        assert len(ba.keyframes) == min(f + 1, 5) and list(result.poses) == ba.keyframes
+        assert len(ba.keyframes) == min(f + 1, 8) and list(result.poses) == ba.keyframes
         refined.update(result.poses)
     assert profile.n_skipped == 0 and len(profile.window_ms) == n - 1
     assert sum(profile.as_dict()["n_landmarks"]) > 0

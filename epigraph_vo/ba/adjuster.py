@@ -54,7 +54,7 @@ class LocalBundleAdjuster:
     """
 
     def __init__(self, window: int = 10, pixel_sigma: float = 1.0, huber_k: float = 2.0,
-                 max_iterations: int = 2, relative_error_tol: float = 1e-3,
+                 max_iterations: int = 1, relative_error_tol: float = 1e-3,
                  relative_pose_sigma: float = 1.0, default_rot_sigma_deg: float = 0.5,
                  default_trans_sigma_rel: float = 0.1, anchor_sigma: float = 1e-6,
                  min_landmarks: int = 3, min_parallax_deg: float = 1.0,
