@@ -9,8 +9,8 @@ from epigraph_vo.data.simulator import make_simulator
 from epigraph_vo.matching.base import Matches
 from epigraph_vo.network.checkpoint import save_checkpoint
 from epigraph_vo.network.model import build_network
-from epigraph_vo.network.solver import (NetworkSolver, NetworkSolverError, available_models,
-                                        resolve_model)
+from epigraph_vo.network.solver import (HEAD_NAMES as HEADS, NetworkSolver, NetworkSolverError,
+                                        available_models, resolve_model)
 from epigraph_vo.solvers import make_solver
 
 torch.set_num_threads(1)
@@ -74,13 +74,14 @@ def test_the_registry_builds_it_from_the_config(tmp_path):
     assert isinstance(solver, NetworkSolver) and solver.head == "nullspace"
 
 
-def test_the_shipped_default_model_solves_easy_pairs():
-    """The default shipped weights on fresh simulated pairs (seed never trained on), 30% outliers:
-    the median max(DRE, DTE) of 6 pairs stays within a few degrees."""
+@pytest.mark.parametrize("model", ["", "gcn3gat/nullspace"])
+def test_shipped_models_solve_easy_pairs(model):
+    """Shipped weights (the default, and a pure nullspace head) on fresh simulated pairs (a seed
+    never trained on), 30% outliers: the median max(DRE, DTE) of 6 pairs is a few degrees."""
     from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
-    assert {"gcn3gat/regression", "gcn3gat/nullspace", "gcn3gat/nullspace+magsac"} <= set(
-        available_models())
-    solver = NetworkSolver()
+    archs = ("gat2gcn", "gcn3gat", "gin_sumpool", "crossgraph")
+    assert {f"{a}/{h}" for a in archs for h in HEADS} == set(available_models())
+    solver = NetworkSolver(model=model)
     sim = make_simulator(SimulatorConfig(n_matches=1000))
     errors = []
     for i in range(6):
