@@ -30,9 +30,9 @@ from collections import OrderedDict
 import numpy as np
 
 from epigraph_vo.ba.factors import RelativePoseFactor, build_graph, extract, solve
-from epigraph_vo.ba.result import BAResult
-from epigraph_vo.ba.tracks import PairMatches, Tracks, build_tracks, node_codes, pixel_cells
 from epigraph_vo.ba.memory import PointMemory
+from epigraph_vo.ba.result import BAResult
+from epigraph_vo.ba.tracks import PairMatches, Tracks, build_tracks, node_codes
 from epigraph_vo.ba.triangulation import (observation_depths, reprojection_errors,
                                           triangulate_tracks)
 from epigraph_vo.errors import EpigraphError
