@@ -41,7 +41,7 @@ def build_graph(tracks: Tracks, points: np.ndarray, T_w_c: np.ndarray, K: np.nda
 
     tracks/points: observations and ``[n_tracks, 3]`` initial world points; T_w_c ``[V, 4, 4]``
     and K ``[V, 3, 3]`` per view; fixed_views get a prior of ``anchor_sigma`` (m, rad) at their
-    current pose (the oldest kept keyframe, and views nothing else constrains).
+    current pose (the anchored oldest keyframes, and views nothing else constrains).
     """
     import gtsam
 
