@@ -62,11 +62,12 @@ def network_row(name: str, pairs, batch: int) -> dict:
     solver = NetworkSolver(model=name)
     graphs = [build_epipolar_graph(p.kpts0, p.kpts1, p.K0, p.K1, solver.graph_cfg, conf=p.conf).data
               for p in pairs]
+    run = lambda g: solver.model(g, nullspace=solver.head != "regression")  # noqa: E731
     with torch.inference_mode():
-        net = median_ms(lambda g: solver.model(g), graphs)
-        net_cpu = median_ms(lambda g: solver.model(g), graphs, clock=time.process_time)
+        net = median_ms(run, graphs)
+        net_cpu = median_ms(run, graphs, clock=time.process_time)
         big = Batch.from_data_list([graphs[i % len(graphs)] for i in range(batch)])
-        per_batch = median_ms(lambda b: solver.model(b), [big] * 5, warmup=1)
+        per_batch = median_ms(run, [big] * 5, warmup=1)
     solve = median_ms(lambda p: solver.solve(p.matches, p.K0, p.K1), pairs)
     path, _ = resolve_model(name)
     return {"model": name, "nodes": statistics.median(g.num_nodes for g in graphs),

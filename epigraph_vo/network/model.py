@@ -30,8 +30,9 @@ class PoseNetwork(nn.Module):
         self.regression = RegressionHead(hidden)
         self.nullspace = NullspaceHead(hidden, reweight_iterations) if head == "nullspace" else None
 
-    def forward(self, data) -> dict:
-        """Run on a PyG ``Data``/``Batch`` of ``B`` graphs with ``M`` nodes in all.
+    def forward(self, data, nullspace: bool = True) -> dict:
+        """Run on a PyG ``Data``/``Batch`` of ``B`` graphs with ``M`` nodes in all
+        (``nullspace=False`` skips that head, for inference with the regression head alone).
 
         Inputs (attributes of ``data``):
           x: ``[M, F]`` float, ``F = in_features``; ``x[:, 0:3]`` is ``x1_hat = K0^-1 [u0, v0, 1]``,
@@ -54,7 +55,7 @@ class PoseNetwork(nn.Module):
         edge_weight = getattr(data, "edge_weight", None)
         h, g = self.backbone(x, data.edge_index, edge_weight, batch, num_graphs)
         out = self.regression(g)
-        if self.nullspace is not None:
+        if self.nullspace is not None and nullspace:
             out.update(self.nullspace(h, g, x, batch, out["E"]))
             out["weights"] = torch.sigmoid(out["logit_iters"][-1])
         return out

@@ -136,7 +136,7 @@ class NetworkSolver(RelativePoseSolver):
         timing["graph"] = _ms_since(tic)
         tic = time.perf_counter()
         with torch.inference_mode():
-            out = self.model(graph.data)
+            out = self.model(graph.data, nullspace=self.head != "regression")
         timing["network"] = _ms_since(tic)
         tic = time.perf_counter()
         pose = head_poses(out, graph.data, "regression" if self.head == "regression"
