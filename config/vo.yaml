@@ -31,7 +31,7 @@
       e0_seed: 0  # ransac: seed of the minimal-sample draws (reproducible graphs)
       e0_pool: 256  # ransac: draw minimal samples from this many most confident matches (0 = all)
     solver:
-      method: magsac  # ransac | magsac | network
+      method: network  # ransac | magsac | network (default: the shipped network, MODEL_CARD.md)
       ransac_threshold_px: 1.0  # classical solvers: inlier threshold in pixels
       ransac_confidence: 0.999  # classical solvers: RANSAC confidence
       model: ''  # network: shipped model name; empty = the benchmark winner

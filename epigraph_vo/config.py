@@ -66,7 +66,7 @@ class GraphConfig:
 
 @dataclass
 class SolverConfig:
-    method: str = "magsac"  # ransac | magsac | network
+    method: str = "network"  # ransac | magsac | network (default: the shipped network, MODEL_CARD.md)
     ransac_threshold_px: float = 1.0  # classical solvers: inlier threshold in pixels
     ransac_confidence: float = 0.999  # classical solvers: RANSAC confidence
     model: str = ""  # network: shipped model name; empty = the benchmark winner

@@ -75,4 +75,4 @@ def test_registry_knows_the_classical_and_network_names_and_takes_new_ones():
 
     solver = make_solver(Config(), "ransac_strict")
     assert isinstance(solver, RansacSolver) and solver.threshold_px == 0.5
-    assert isinstance(make_solver(Config()), MagsacSolver)  # solver.method's default
+    assert Config().solver.method == "network"  # the default since the network weights ship
