@@ -47,6 +47,13 @@ def _residual_feature(E: torch.Tensor, x1: torch.Tensor, x2: torch.Tensor) -> to
     return (torch.log10(d + 1e-12) + 4.0) / 3.0
 
 
+def _dense(values: torch.Tensor, batch: torch.Tensor, num_graphs: int):
+    """``to_dense_batch`` (``[B, N_max, ...]`` and mask ``[B, N_max]``); one graph is a view."""
+    if num_graphs == 1:
+        return values[None], torch.ones(1, len(values), dtype=torch.bool, device=values.device)
+    return to_dense_batch(values, batch, batch_size=num_graphs)
+
+
 class NullspaceHead(nn.Module):
     """Per-node inlier weights and the essential matrix they imply.
 
@@ -64,8 +71,8 @@ class NullspaceHead(nn.Module):
         self.reweight = nn.ModuleList([mlp([hidden + 2, hidden, 1]) for _ in range(iterations)])
 
     def forward(self, h, g, x, batch, E_coarse) -> dict:
-        x1, mask = to_dense_batch(x[:, 0:3].double(), batch, batch_size=len(g))
-        x2, _ = to_dense_batch(x[:, 3:6].double(), batch, batch_size=len(g))
+        x1, mask = _dense(x[:, 0:3].double(), batch, len(g))
+        x2, _ = _dense(x[:, 3:6].double(), batch, len(g))
         # pass 0 also sees each node's residual under the regression head's coarse E
         r = _residual_feature(E_coarse.detach().double(), x1, x2)[mask].to(h.dtype)
         logit = self.initial(torch.cat([h, g[batch], r[:, None]], dim=-1))[:, 0]
@@ -82,5 +89,5 @@ class NullspaceHead(nn.Module):
 
     @staticmethod
     def _solve(logit, batch, mask, x1, x2) -> torch.Tensor:
-        w, _ = to_dense_batch(torch.sigmoid(logit).double(), batch, batch_size=len(x1))
+        w, _ = _dense(torch.sigmoid(logit).double(), batch, len(x1))
         return torch_ops.weighted_eight_point(x1, x2, w * mask)

@@ -47,10 +47,24 @@ def normalized_adjacency(edge_index: torch.Tensor, edge_weight: torch.Tensor | N
     Returns ``(edge_index, weight)`` while gradients flow; without gradients (inference) a sparse
     CSR matrix ``[M, M]`` (row = receiving node) instead, whose product is ~3x faster on the CPU.
     """
-    edge_index, weight = gcn_norm(edge_index, edge_weight, num_nodes, add_self_loops=True)
+    edge_index, weight = _gcn_norm(edge_index, edge_weight, num_nodes)
     if torch.is_grad_enabled():
         return edge_index, weight
     return _csr(edge_index, weight, num_nodes)
+
+
+def _gcn_norm(edge_index: torch.Tensor, edge_weight: torch.Tensor | None, n: int):
+    """PyG's ``gcn_norm`` with self loops of weight 1, in four tensor ops for the usual graph
+    without self loops (k-NN never links a node to itself); PyG's own otherwise."""
+    src, dst = edge_index
+    if (src == dst).any():
+        return gcn_norm(edge_index, edge_weight, n, add_self_loops=True)
+    w = torch.ones(src.numel(), dtype=torch.float32, device=src.device) if edge_weight is None \
+        else edge_weight
+    dinv = torch.ones(n, dtype=w.dtype, device=w.device).index_add_(0, dst, w).rsqrt()
+    loops = torch.arange(n, device=src.device)
+    return (torch.cat([edge_index, torch.stack([loops, loops])], 1),
+            torch.cat([dinv[src] * w * dinv[dst], dinv * dinv]))
 
 
 def _csr(edge_index: torch.Tensor, weight: torch.Tensor, n: int) -> torch.Tensor:
