@@ -46,21 +46,31 @@ def accuracy_section(report: dict) -> str:
     return "\n".join(out)
 
 
+def _pose_ms(runtime: dict):
+    """The pose stage: the network output (graph excluded), or the classical solver."""
+    return runtime["network"] if runtime["network"] is not None else runtime["solver"]
+
+
+def _ratio(a, b):
+    return a / b if a and b else None
+
+
 def runtime_section(report: dict) -> str:
-    header = ["solver", "spacing [s]"] + [c for c, _ in RUNTIME] + ["total / baseline"]
+    header = ["solver", "spacing [s]"] + [c for c, _ in RUNTIME] + ["pose stage / baseline",
+                                                                    "total / baseline"]
     rows = []
     for r in report["runs"]:
         base = next((b for b in report["runs"] if b["spacing_s"] == r["spacing_s"]), r)
-        ratio = None
-        if r["runtime_ms"]["total"] and base["runtime_ms"]["total"]:
-            ratio = r["runtime_ms"]["total"] / base["runtime_ms"]["total"]
-        rows.append([r["label"], f"{r['spacing_s']:g}"] + [_fmt(r["runtime_ms"][k]) for _, k in RUNTIME]
-                    + [_fmt(ratio)])
+        mine, theirs = r["runtime_ms"], base["runtime_ms"]
+        rows.append([r["label"], f"{r['spacing_s']:g}"] + [_fmt(mine[k]) for _, k in RUNTIME]
+                    + [_fmt(_ratio(_pose_ms(mine), _pose_ms(theirs))),
+                       _fmt(_ratio(mine["total"], theirs["total"]))])
     baseline = report["runs"][0]["label"] if report["runs"] else "-"
     return "\n".join(["## Runtime per frame [ms, mean over tracked frames]", "",
                       f"Preprocessing is matching plus graph construction; the network output is the "
-                      f"forward pass plus the pose from its head; baseline: `{baseline}` at the same spacing.",
-                      "", _table(header, rows)])
+                      f"forward pass plus the pose from its head; baseline: `{baseline}` at the same "
+                      f"spacing. The pose stage (network output or classical solver) is the fair "
+                      f"comparison: matching is the same work for every solver.", "", _table(header, rows)])
 
 
 def ablation_section(ablation: dict) -> str:
