@@ -91,3 +91,17 @@ def _leaves(d, prefix=""):
     for k, v in d.items():
         out |= _leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}"}
     return out
+
+
+def test_trains_on_cached_pairs_alone(tmp_path):
+    """data.cache: pairs stored by cache-pairs (PairSample npz) instead of the simulator."""
+    from epigraph_vo.data.pairs import save_pairs
+    from epigraph_vo.data.simulator import make_simulator
+
+    sim = make_simulator(config.SimulatorConfig(n_matches=200))
+    save_pairs(tmp_path / "cached.npz", sim.pairs(10, seed=3))
+    cfg = config.load_train(write_tiny(tmp_path), {"data.pairs": 0,
+                                                   "data.cache": str(tmp_path / "cached.npz")})
+    train(cfg, tmp_path / "run")
+    _, ckpt = load_network(tmp_path / "run" / "best.pt")
+    assert ckpt["data"].startswith("10 cached pairs from ") and "simulated" not in ckpt["data"]
