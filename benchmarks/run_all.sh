@@ -2,6 +2,7 @@
 # `make bench`: regenerate every figure of docs/BENCHMARKS.md on rendered data, one log per step.
 #
 #   bash benchmarks/run_all.sh [OUT]        (default OUT=out/bench)
+#   ONLY="render eval_sequence" bash benchmarks/run_all.sh   (just those steps)
 #
 # Each step runs the exact command its section of docs/BENCHMARKS.md names; its output goes to
 # OUT/YYYYmmdd-HHMMSS/<step>.txt (and to the terminal), and OUT/latest points at the newest
@@ -16,6 +17,7 @@ PY=${PY:-.venv/bin/python}
 EVO=${EVO:-.venv/bin/epigraph-vo}
 BASE=${1:-out/bench}
 SCANNET=${SCANNET:-/work/shared/data/scannet_pairs}
+ONLY=${ONLY:-}  # e.g. ONLY="render eval_sequence": run just these steps
 STAMP=$(date +%Y%m%d-%H%M%S)
 TMP="$BASE/.$STAMP.partial"
 FINAL="$BASE/$STAMP"
@@ -27,6 +29,8 @@ ran=()
 
 step() {  # step NAME COMMAND... : run it, keep its output as NAME.txt
   local name=$1; shift
+  if [ -n "$ONLY" ] && [[ " $ONLY " != *" $name "* ]]; then return; fi
+  if [ "$1" = "$PY" ] && [ ! -f "$2" ]; then skip "$name" "$2 is not there"; return; fi
   echo "=== $name: $*" | tee "$TMP/$name.txt"
   local t0=$SECONDS
   if "$@" 2>&1 | tee -a "$TMP/$name.txt"; [ "${PIPESTATUS[0]}" -eq 0 ]; then
@@ -40,39 +44,39 @@ skip() {  # skip NAME REASON
   echo "=== $1: skipped ($2)" | tee "$TMP/$1.txt"
 }
 
-have() { [ -f "benchmarks/$1" ]; }
-
-# -- rendered data shared by the sequence-level steps ------------------------------------------
+# -- rendered data shared by the suite's steps ----------------------------------------------------
 STREET="$TMP/street"
-step render "$EVO" render --out "$STREET" --frames 100 --seed 0
 SEQ="$STREET/sequences/00"
+step render "$EVO" render --out "$STREET" --frames 100 --seed 0
 
 # -- renderer and sample data (issue: data) ----------------------------------------------------
-if have bench_render.py; then step bench_render "$PY" benchmarks/bench_render.py --frames 100 --seed 0
-else skip bench_render "benchmarks/bench_render.py not there"; fi
+step bench_render "$PY" benchmarks/bench_render.py --frames 100 --seed 0 --exposure-jitter 0.05 --noise 1.0 --workers 2
 
-# -- graph construction (issue: matching and the epipolar graph) -------------------------------
-if have bench_graph.py; then step bench_graph "$PY" benchmarks/bench_graph.py
-else skip bench_graph "benchmarks/bench_graph.py not there"; fi
+# -- graph construction and matching (issue: matching and the epipolar graph) ------------------
+step bench_graph "$PY" benchmarks/bench_graph.py --repeats 15 --threads 1
+step bench_matching "$PY" benchmarks/bench_matching.py
+step bench_matching_upscale2 "$PY" benchmarks/bench_matching.py --upscale 2
 
 # -- network against RANSAC and MAGSAC++ (issue: network) --------------------------------------
+step bench_network env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_network.py --pairs 20 --batch 16 --threads 1
 step bench_pairs "$EVO" bench-pairs --pairs 50 --json
-if have bench_network.py; then step bench_network "$PY" benchmarks/bench_network.py --pairs 20 --threads 1
-else skip bench_network "benchmarks/bench_network.py not there"; fi
-if have bench_simulator.py; then step bench_simulator env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_simulator.py --pairs 500
-else skip bench_simulator "benchmarks/bench_simulator.py not there"; fi
-if [ -d "$SCANNET" ] && have bench_scannet.py; then
-  step bench_scannet "$PY" benchmarks/bench_scannet.py --data "$SCANNET" --models all
-else skip bench_scannet "no $SCANNET (project machines only) or no script"; fi
+step eval_validation "$PY" benchmarks/eval_validation.py --pairs 300
+step bench_simulator env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_simulator.py
+if [ -d "$SCANNET" ]; then
+  step bench_scannet "$PY" benchmarks/bench_scannet.py --models ransac,magsac
+  step bench_scannet_loose "$PY" benchmarks/bench_scannet.py --models ransac,magsac --config benchmarks/scannet_loose.yaml
+else
+  skip bench_scannet "no $SCANNET: the ScanNet sample lives on the project machines only"
+fi
 
 # -- odometry pipeline and node (issue: odometry) ----------------------------------------------
-if have bench_odometry.py; then
-  for what in accuracy latency rss; do step "bench_odometry_$what" "$PY" benchmarks/bench_odometry.py "$what"; done
-else skip bench_odometry "benchmarks/bench_odometry.py not there"; fi
+for what in accuracy latency rss; do step "bench_odometry_$what" "$PY" benchmarks/bench_odometry.py "$what"; done
 
 # -- local bundle adjustment (issue: BA) -------------------------------------------------------
-if have bench_ba.py; then step bench_ba "$PY" benchmarks/bench_ba.py --keyframes 40 --window 10
-else skip bench_ba "benchmarks/bench_ba.py not there"; fi
+step bench_ba "$PY" benchmarks/bench_ba.py
+step bench_ba_rendered "$PY" benchmarks/bench_ba_rendered.py --seed 0
+step bench_ba_rendered_it2 "$PY" benchmarks/bench_ba_rendered.py --seed 0 --set max_iterations=2
+step bench_ba_rendered_anchor1 "$PY" benchmarks/bench_ba_rendered.py --seed 0 --set max_iterations=2 --set anchor_keyframes=1
 
 # -- evaluation suite (issue: evaluation suite) ------------------------------------------------
 step eval_sequence "$EVO" eval-sequence --sequence "$SEQ" --spacing 0.1,0.5,1.0 --models all \
