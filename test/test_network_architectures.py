@@ -110,3 +110,18 @@ def test_weights_are_small():
     for architecture in ARCHITECTURES:
         n = sum(p.numel() for p in PoseNetwork(architecture, "nullspace").parameters())
         assert n * 4 < 5e6 / 10, (architecture, n)
+
+
+def test_inference_fast_paths_give_the_training_numbers():
+    """Without gradients GAT runs dense over the uniform k-NN in-degree and GCN on a sparse CSR
+    matrix: the outputs must be those of PyG's layers (the path taken while training)."""
+    rng = np.random.default_rng(5)
+    batch = Batch.from_data_list([scene_graph(rng, n)[0] for n in (70, 90)])
+    for architecture in ARCHITECTURES:
+        model = PoseNetwork(architecture, "nullspace", hidden=32).eval()
+        with torch.no_grad():
+            fast = model(batch)
+        with torch.enable_grad():
+            slow = model(batch)
+        for key in ("q", "t", "E", "weights"):
+            torch.testing.assert_close(fast[key], slow[key].detach(), atol=1e-5, rtol=1e-4)

@@ -104,8 +104,47 @@ class GATBlock(nn.Module):
         self.norm = nn.LayerNorm(hidden)
 
     def forward(self, h, edge_index, edge_weight):
-        attr = None if edge_weight is None else edge_weight[:, None]
-        return h + torch.relu(self.norm(self.conv(h, edge_index, edge_attr=attr)))
+        k = _uniform_in_degree(edge_index, len(h))
+        if k and not torch.is_grad_enabled():
+            x = _dense_gat(self.conv, h, edge_index, edge_weight, k)
+        else:
+            attr = None if edge_weight is None else edge_weight[:, None]
+            x = self.conv(h, edge_index, edge_attr=attr)
+        return h + torch.relu(self.norm(x))
+
+
+def _uniform_in_degree(edge_index: torch.Tensor, n: int) -> int:
+    """``k`` when every node receives exactly ``k`` edges, stored centre by centre and none from
+    itself (the k-NN graph's layout), else 0."""
+    e = edge_index.shape[1]
+    if n == 0 or e % n or e == 0:
+        return 0
+    k = e // n
+    centres = edge_index[1].view(n, k)
+    same = (centres == torch.arange(n, device=centres.device)[:, None]).all()
+    return k if same and not (edge_index[0] == edge_index[1]).any() else 0
+
+
+def _dense_gat(conv: GATConv, x: torch.Tensor, edge_index: torch.Tensor,
+               edge_weight: torch.Tensor | None, k: int) -> torch.Tensor:
+    """``GATConv.forward`` (concat heads, self loops with the mean edge attribute, bias) for a
+    graph of uniform in-degree ``k``: the per-node softmax over ``k + 1`` senders is a dense
+    ``[M, k + 1, heads]`` tensor, ~5x faster than gather/scatter on the CPU. Inference only."""
+    n, heads, ch = x.shape[0], conv.heads, conv.out_channels
+    xs = conv.lin(x).view(n, heads, ch)
+    a_src, a_dst = (xs * conv.att_src).sum(-1), (xs * conv.att_dst).sum(-1)  # [M, H]
+    senders = torch.cat([edge_index[0].view(n, k),
+                         torch.arange(n, device=x.device)[:, None]], 1)  # [M, k + 1]
+    alpha = a_src[senders] + a_dst[:, None, :]
+    if edge_weight is not None and conv.lin_edge is not None:
+        attr = edge_weight.view(n, k)
+        attr = torch.cat([attr, attr.mean(1, keepdim=True)], 1)  # self loop: fill_value "mean"
+        # lin_edge is linear without bias on a 1-D attribute: its attention term is attr * w
+        w = (conv.lin_edge.weight.view(heads, ch) * conv.att_edge.view(heads, ch)).sum(-1)
+        alpha = alpha + attr[..., None] * w
+    alpha = torch.softmax(torch.nn.functional.leaky_relu(alpha, conv.negative_slope), dim=1)
+    out = (alpha[..., None] * xs[senders]).sum(1).reshape(n, heads * ch)
+    return out if conv.bias is None else out + conv.bias
 
 
 class GINBlock(nn.Module):
