@@ -42,9 +42,10 @@
       kf_max_gap: 5  # ... or after this many frames since the keyframe
       min_matches: 30  # fewer matches than this means tracking is lost for the frame
       min_inliers: 20  # fewer solver inliers than this means tracking is lost
-      scale_policy: regressed  # regressed (network) | ground_plane | constant_speed | external
+      scale_policy: ground_plane  # ground_plane | regressed (network) | constant_speed | external
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)
+      speed_smoothing: 0.5  # low-pass on measured speed: new = a * old + (1 - a) * measured
       sigma_rot_deg: 0.5  # 1-sigma rotation noise of a relative pose with 100 inliers
       sigma_trans_rel: 0.1  # 1-sigma translation noise, as a fraction of the step length
       lost_sigma: 1000.0  # 1-sigma (m, rad) reported while tracking is lost

@@ -80,9 +80,10 @@ class OdometryConfig:
     kf_max_gap: int = 5  # ... or after this many frames since the keyframe
     min_matches: int = 30  # fewer matches than this means tracking is lost for the frame
     min_inliers: int = 20  # fewer solver inliers than this means tracking is lost
-    scale_policy: str = "regressed"  # regressed (network) | ground_plane | constant_speed | external
+    scale_policy: str = "ground_plane"  # ground_plane | regressed (network) | constant_speed | external
     speed_prior_mps: float = 10.0  # constant_speed; the others until their first measurement
     camera_height_m: float = 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)
+    speed_smoothing: float = 0.5  # low-pass on measured speed: new = a * old + (1 - a) * measured
     sigma_rot_deg: float = 0.5  # 1-sigma rotation noise of a relative pose with 100 inliers
     sigma_trans_rel: float = 0.1  # 1-sigma translation noise, as a fraction of the step length
     lost_sigma: float = 1000.0  # 1-sigma (m, rad) reported while tracking is lost

@@ -87,6 +87,9 @@ def test_scale_policies():
     assert ext.length(0.5) == pytest.approx(1.5)
     ground = ScalePolicy("ground_plane", 10.0, camera_height_m=1.65)
     assert ground.length(0.1, ground_height=1.65 / 0.8) == pytest.approx(0.8)
+    smooth = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_smoothing=0.5)
+    assert smooth.length(0.1, ground_height=1.0 / 0.8) == pytest.approx(0.8)  # 8 m/s
+    assert smooth.length(0.1, ground_height=1.0) == pytest.approx(0.9)  # 10 m/s measured -> 9 m/s
     with pytest.raises(ScaleError):
         ScalePolicy("magic", 1.0)
 

@@ -30,12 +30,14 @@ class ScalePolicy:
     on, and before any measurement the prior speed.
     """
 
-    def __init__(self, policy: str, speed_prior_mps: float, camera_height_m: float = 1.65):
+    def __init__(self, policy: str, speed_prior_mps: float, camera_height_m: float = 1.65,
+                 speed_smoothing: float = 0.0):
         if policy not in POLICIES:
             raise ScaleError(f"odometry.scale_policy must be one of {', '.join(POLICIES)}, got '{policy}'")
         self.policy = policy
         self.speed_prior_mps = float(speed_prior_mps)
         self.camera_height_m = float(camera_height_m)
+        self.speed_smoothing = min(max(float(speed_smoothing), 0.0), 0.99)
         self._speed: float | None = None  # the last measured (or externally given) speed
 
     def set_external_speed(self, speed_mps: float) -> None:
@@ -53,9 +55,12 @@ class ScalePolicy:
             measured = float(regressed)
         elif self.policy == "ground_plane" and ground_height is not None and ground_height > 0:
             measured = self.camera_height_m / ground_height
+        if measured is not None and dt > 0:
+            # a vehicle's speed changes slowly: low-pass the per-frame measurements
+            a = self.speed_smoothing if self._speed is not None else 0.0
+            self._speed = a * self._speed + (1.0 - a) * measured / dt if self._speed is not None else measured / dt
+            return self._speed * dt
         if measured is not None:
-            if dt > 0:
-                self._speed = measured / dt
             return measured
         speed = self._speed if self._speed is not None else self.speed_prior_mps
         return speed * dt

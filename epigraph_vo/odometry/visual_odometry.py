@@ -54,7 +54,8 @@ class VisualOdometry:
         self.solver = solver if solver is not None else make_solver(config)
         self.keyframes = KeyframeBuffer(odo.keyframe_buffer)
         self.policy = KeyframePolicy(odo.kf_min_parallax_px, odo.kf_min_inlier_ratio, odo.kf_max_gap)
-        self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps, odo.camera_height_m)
+        self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps, odo.camera_height_m,
+                                 odo.speed_smoothing)
         if mapper is None and config.ba.enabled:
             mapper = LocalMapper(config.ba, asynchronous=False)
         self.mapper = mapper
