@@ -139,7 +139,7 @@ def test_tsne_of_a_random_tiny_model(sequence, tmp_path, one_torch_thread):
     emb = np.load(out / "latest" / "embeddings.npz")
     assert emb["pooled"].shape == (6, 16) and emb["pooled_2d"].shape == (6, 2)
     assert emb["nodes"].shape == (6 * 16, 16) and emb["nodes_2d"].shape == (6 * 16, 2)
-    assert emb["node_consistent"].any()  # most graph nodes agree with the true E
+    assert np.median(emb["node_sampson"]) < 1e-4  # most graph nodes agree with the true E
 
 
 def test_no_ground_truth_is_one_line_and_exit_2(sequence, tmp_path, capsys):

@@ -48,10 +48,11 @@ def run(args: argparse.Namespace) -> int:
     with results_folder(args.out) as out:
         config.save(cfg, out / "config_used.yaml")
         np.savez(out / "embeddings.npz", nodes=emb.nodes, node_pair=emb.node_pair,
-                 node_consistent=emb.node_consistent, pooled=emb.pooled, pair_frames=emb.pair_frames,
+                 node_sampson=emb.node_sampson, pooled=emb.pooled, pair_frames=emb.pair_frames,
                  nodes_2d=nodes_2d, pooled_2d=pooled_2d)
         embeddings.plot_tsne(emb, nodes_2d, pooled_2d, out / "tsne.png",
-                             f"{solver.model_name} on {source}, pairs {t.spacing:g} s apart")
+                             f"{solver.model_name} on {source}, pairs {t.spacing:g} s apart",
+                             pipe.graph.tau)  # the paper's tau, not the network's own graph's
         final = final_path_of(out)
     print(f"{len(emb.pooled)} pairs, {len(emb.nodes)} nodes; figure in {final / 'tsne.png'}")
     return 0

@@ -2,9 +2,9 @@
 
 Along a sequence, pairs ``(i, i + d)`` are matched, turned into epipolar graphs and passed through
 the network; a forward hook on its backbone keeps the node embeddings before pooling ``h [M, H]``
-and the pooled embedding ``g [1, H]`` of each pair. Nodes are coloured by whether their match is
-epipolar-consistent under the ground truth (Sampson < graph.tau), pooled embeddings by the
-position of the pair along the sequence.
+and the pooled embedding ``g [1, H]`` of each pair. Nodes are coloured by the Sampson distance
+of their match to the ground-truth E (the graph keeps only nodes near ``E0``, so a distance says
+more than a below-tau flag), pooled embeddings by the position of the pair along the sequence.
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from epigraph_vo.errors import EpigraphError
-from epigraph_vo.evaluation.match_stats import consistent_matches, gt_poses_at
+from epigraph_vo.evaluation.match_stats import gt_poses_at, sampson_to_truth
 from epigraph_vo.evaluation.spacing import read_frames, sample_pairs
 from epigraph_vo.files import atomic_path
 from epigraph_vo.geometry import relative_pose
@@ -31,13 +31,13 @@ class EmbeddingError(EpigraphError):
 
 @dataclass
 class Embeddings:
-    """nodes: ``[P*k, H]`` node embeddings (k drawn per pair); node_pair: ``[P*k]`` pair of each;
-    node_consistent: ``[P*k]`` bool (all False without ground truth); pooled: ``[P, H]``;
-    pair_frames: ``[P, 2]`` frame indices ``(i, i + d)``."""
+    """nodes: ``[P*k, H]`` node embeddings (k drawn per pair); node_pair: ``[P*k]`` first frame
+    of each node's pair; node_sampson: ``[P*k]`` Sampson distance of its match to the true E
+    (NaN without ground truth); pooled: ``[P, H]``; pair_frames: ``[P, 2]`` frames ``(i, i + d)``."""
 
     nodes: np.ndarray
     node_pair: np.ndarray
-    node_consistent: np.ndarray
+    node_sampson: np.ndarray
     pooled: np.ndarray
     pair_frames: np.ndarray
 
@@ -89,7 +89,7 @@ def _bar(pairs, progress: bool):
 
 
 def _embed(a, b, ij, poses, matcher, solver, tap, k: int, rng):
-    """One pair: ``(nodes [k, H], pair id [k], consistent [k], pooled [H], (i, j))`` or None."""
+    """One pair: ``(nodes [k, H], pair id [k], Sampson [k], pooled [H], (i, j))`` or None."""
     import torch
 
     from epigraph_vo.graph import build_epipolar_graph
@@ -104,12 +104,11 @@ def _embed(a, b, ij, poses, matcher, solver, tap, k: int, rng):
         solver.model(graph.data)
     h, g = tap.h.cpu().numpy(), tap.g.cpu().numpy()[0]
     pick = np.sort(rng.choice(len(h), size=min(k, len(h)), replace=False))
-    consistent = np.zeros(len(pick), dtype=bool)
+    sampson = np.full(len(pick), np.nan)
     if poses is not None:
         node_matches = matches.subset(graph.data.kept.cpu().numpy()[pick])
-        T_rel = relative_pose(poses[ij[0]], poses[ij[1]])
-        consistent = consistent_matches(node_matches, a.K, b.K, T_rel, solver.graph_cfg.tau)
-    return h[pick], np.full(len(pick), ij[0]), consistent, g, ij
+        sampson = sampson_to_truth(node_matches, a.K, b.K, relative_pose(poses[ij[0]], poses[ij[1]]))
+    return h[pick], np.full(len(pick), ij[0]), sampson, g, ij
 
 
 def tsne_2d(points: np.ndarray, perplexity: float, seed: int, threads: int = 1) -> np.ndarray:
@@ -130,18 +129,23 @@ def tsne_2d(points: np.ndarray, perplexity: float, seed: int, threads: int = 1) 
 
 
 def plot_tsne(emb: Embeddings, nodes_2d: np.ndarray, pooled_2d: np.ndarray, path: Path,
-              title: str) -> None:
-    """Left: node embeddings (consistent vs not); right: pooled embeddings by frame index."""
+              title: str, tau: float) -> None:
+    """Left: node embeddings by log10 Sampson distance to the true E (by pair without ground
+    truth); right: pooled embeddings by the first frame of their pair."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(12, 5.5), layout="constrained")
     left, right = fig.subplots(1, 2)
-    for flag, colour, label in ((False, "C3", "not epipolar-consistent"), (True, "C2", "consistent")):
-        sel = emb.node_consistent == flag
-        left.scatter(nodes_2d[sel, 0], nodes_2d[sel, 1], s=4, c=colour, alpha=0.6,
-                     label=f"{label} ({int(sel.sum())})")
-    left.set(title=f"node embeddings before pooling ({len(nodes_2d)} nodes)")
-    left.legend(loc="best", fontsize="small")
+    known = np.isfinite(emb.node_sampson)
+    if known.all():
+        colour = np.log10(np.maximum(emb.node_sampson, 1e-12))
+        label = f"log10 Sampson distance to the true E (tau = {tau:g})"
+        share = f"{int((emb.node_sampson < tau).sum())} of {len(colour)} below tau"
+    else:
+        colour, label, share = emb.node_pair, "first frame of the pair", "no ground truth"
+    nodes = left.scatter(nodes_2d[:, 0], nodes_2d[:, 1], c=colour, cmap="viridis", s=4, alpha=0.7)
+    fig.colorbar(nodes, ax=left, label=label)
+    left.set(title=f"node embeddings before pooling ({share})")
     points = right.scatter(pooled_2d[:, 0], pooled_2d[:, 1], c=emb.pair_frames[:, 0], cmap="viridis", s=18)
     fig.colorbar(points, ax=right, label="first frame of the pair")
     right.set(title=f"pooled embeddings ({len(pooled_2d)} pairs)")

@@ -45,14 +45,20 @@ class MatchStats:
         return asdict(self)
 
 
-def consistent_matches(matches, K0: np.ndarray, K1: np.ndarray, T_rel: np.ndarray,
-                       tau: float) -> np.ndarray:
-    """``[N]`` bool: Sampson distance to ``E_gt`` of ``T_rel`` (``[4, 4]``) below ``tau``."""
+def sampson_to_truth(matches, K0: np.ndarray, K1: np.ndarray, T_rel: np.ndarray) -> np.ndarray:
+    """``[N]`` Sampson distance of each match to ``E_gt`` of ``T_rel`` (``[4, 4]``, camera 2 in
+    camera 1), in squared normalized-image units."""
     if len(matches) == 0:
-        return np.zeros(0, dtype=bool)
+        return np.zeros(0)
     E = essential_from_relative_pose(T_rel)
     x1, x2 = normalize_points(matches.kpts0, K0), normalize_points(matches.kpts1, K1)
-    return sampson_distance(E, x1, x2) < tau
+    return sampson_distance(E, x1, x2)
+
+
+def consistent_matches(matches, K0: np.ndarray, K1: np.ndarray, T_rel: np.ndarray,
+                       tau: float) -> np.ndarray:
+    """``[N]`` bool: Sampson distance to ``E_gt`` of ``T_rel`` below ``tau``."""
+    return sampson_to_truth(matches, K0, K1, T_rel) < tau
 
 
 def gt_poses_at(stamps: np.ndarray, gt: tuple | None, where: str) -> np.ndarray:
