@@ -166,3 +166,10 @@ def test_a_bag_gives_the_same_statistics_as_its_folder(sequence, tmp_path, capsy
     from_bag = capsys.readouterr().out
     assert main(["match-stats", "--sequence", str(sequence), *common]) == 0
     assert from_bag == capsys.readouterr().out and "| 0.5 | 5 | 3 |" in from_bag
+
+
+def test_a_spacing_longer_than_the_sequence_is_refused_before_any_run(sequence, tmp_path, capsys):
+    assert main(["eval-sequence", "--sequence", str(sequence), "--spacing", "0.1,1.5", "--models", "none",
+                 "--out", str(tmp_path), *FAST]) == 2
+    assert "1.5 s is 15 frames" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

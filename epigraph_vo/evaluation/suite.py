@@ -122,6 +122,7 @@ class EvaluationSuite:
         self.out, self.source, self.progress = Path(out_dir), source, progress
         self.rate_hz = rate_hz_of(frames, np.asarray(gt[0]))
         self.offsets = dict(zip(cfg.spacings, offsets_for(cfg.spacings, self.rate_hz)))
+        self._check_spacings()
         self._runs: dict[tuple, dict] = {}
         self._evaluations: dict[tuple, object] = {}
         self._ba_timing: dict[tuple, dict | None] = {}
@@ -211,6 +212,16 @@ class EvaluationSuite:
 
         (self.out / "report.json").write_text(json.dumps(report, indent=1, default=_json_default) + "\n")
         (self.out / "report.md").write_text(render_markdown(report))
+
+    def _check_spacings(self) -> None:
+        """Every spacing must leave two frames to score, before hours of runs are spent."""
+        if not self.cfg.spacings:
+            raise SuiteError("suite.spacings is empty")
+        spacings = list(self.cfg.spacings) + [self.cfg.ablation_spacing]
+        for spacing, offset in zip(spacings, offsets_for(spacings, self.rate_hz)):
+            if len(StridedFrames(self.frames, offset, self.cfg.max_frames)) < 2:
+                raise SuiteError(f"{self.source}: {spacing:g} s is {offset} frames at {self.rate_hz:.3g} Hz, "
+                                 f"which leaves fewer than 2 of its frames to evaluate")
 
     # -- one pipeline run ------------------------------------------------------------------------
 
