@@ -7,14 +7,11 @@ one folder per pipeline run under ``runs/``.
 from __future__ import annotations
 
 import argparse
-import logging
 
 from epigraph_vo.commands import _suite_args
 
 NAME = "eval-sequence"
 HELP = "evaluate solvers and network models on a sequence at several spacings (report.md, report.json, plots)"
-
-log = logging.getLogger(__name__)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -99,6 +99,7 @@ def _row(spacing: float, pairs, frames: dict, poses: np.ndarray, matcher, tau: f
     for i, j in tqdm(pairs, desc=f"match-stats {spacing:g} s", unit="pair", disable=not progress):
         T_rel = relative_pose(poses[i], poses[j])
         if np.linalg.norm(T_rel[:3, 3]) < MIN_BASELINE_M:
+            log.debug("pair (%d, %d): the ground truth does not move, E is undefined: skipped", i, j)
             static += 1
             continue
         a, b = frames[i], frames[j]
