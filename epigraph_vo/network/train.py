@@ -207,6 +207,7 @@ def train(cfg, out: str | os.PathLike, resume: bool = False) -> dict:
     Returns the validation metrics of the best epoch (on every rank).
     """
     out = Path(out)
+    _check_seeds(cfg)
     _check_out(out, resume)
     ctx = setup_context(cfg.device)
     try:
@@ -255,6 +256,16 @@ def _run(cfg, out: Path, resume: bool, ctx: Context) -> dict:
             log.info("epoch %d: %s", epoch + 1,
                      ", ".join(f"{k} {v:.4g}" for k, v in row.items() if k != "epoch"))
     return best_metrics or _best_from_log(rows)
+
+
+MAX_TRAINING_SEED = 1000  # bench-pairs draws its test pairs from seeds at or above this
+
+
+def _check_seeds(cfg) -> None:
+    for name, seed in (("seed", cfg.seed), ("data.seed", cfg.data.seed)):
+        if not 0 <= seed < MAX_TRAINING_SEED:
+            raise TrainError(f"train {name} is {seed}: training seeds stay in [0, "
+                             f"{MAX_TRAINING_SEED}) so that benchmark pairs are never trained on")
 
 
 def _check_out(out: Path, resume: bool) -> None:
