@@ -12,7 +12,6 @@ nullspace head) and one pooled feature per graph ``g [B, H]`` (used by the regre
 """
 from __future__ import annotations
 
-import torch
 from torch import nn
 from torch_geometric.nn import global_add_pool, global_mean_pool
 
