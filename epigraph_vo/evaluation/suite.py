@@ -16,6 +16,7 @@ line can be traced to the files it came from. The core never imports rclpy.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
@@ -126,6 +127,7 @@ class EvaluationSuite:
         self._runs: dict[tuple, dict] = {}
         self._evaluations: dict[tuple, object] = {}
         self._ba_timing: dict[tuple, dict | None] = {}
+        self._bar = None  # the runs' progress bar while the tables are being run
 
     def run(self) -> dict:
         specs = solver_specs(self.cfg)
@@ -134,9 +136,10 @@ class EvaluationSuite:
                   "rate_hz": self.rate_hz, "n_frames": n_frames, "align": ALIGN,
                   "matcher": self.cfg.pipeline.matcher.name,
                   "spacings": [{"spacing_s": s, "offset": d} for s, d in self.offsets.items()]}
-        report["runs"] = self._main_table(specs)
-        report["ablation"] = self._ablation(specs)
-        report["ba"] = self._ba_profile(specs)
+        with self._progress(specs):
+            report["runs"] = self._main_table(specs)
+            report["ablation"] = self._ablation(specs)
+            report["ba"] = self._ba_profile(specs)
         report["match_stats"] = self._match_stats()
         report["plots"] = self._plots(specs)
         self._write(report)
@@ -145,11 +148,7 @@ class EvaluationSuite:
     # -- steps ---------------------------------------------------------------------------------
 
     def _main_table(self, specs: list[SolverSpec]) -> list[dict]:
-        from tqdm import tqdm
-
-        plan = [(spec, s) for s in self.cfg.spacings for spec in specs]
-        with tqdm(plan, desc="eval-sequence", unit="run", disable=not self.progress) as bar:
-            return [self._run(spec, s) for spec, s in bar]
+        return [self._run(spec, s) for s in self.cfg.spacings for spec in specs]
 
     def _ablation(self, specs: list[SolverSpec]) -> dict:
         network = self._ablated_network(specs)
@@ -225,6 +224,26 @@ class EvaluationSuite:
 
     # -- one pipeline run ------------------------------------------------------------------------
 
+    @contextlib.contextmanager
+    def _progress(self, specs: list[SolverSpec]):
+        """One bar over every pipeline run of the three tables (each run has its own frame bar)."""
+        from tqdm import tqdm
+
+        planned = {(s, sp, False) for s in specs for sp in self.cfg.spacings}
+        network = self._ablated_network(specs)
+        if network is not None:
+            planned |= {(SolverSpec("network", network.model, v), self.cfg.ablation_spacing, False)
+                        for v in self.cfg.ablation_variants}
+        if self.cfg.ba_profile:
+            ba_spec = network or specs[0]
+            planned |= {(ba_spec, self.cfg.ablation_spacing, True), (ba_spec, self.cfg.ablation_spacing, False)}
+        with tqdm(total=len(planned), desc="eval-sequence", unit="run", disable=not self.progress) as bar:
+            self._bar = bar
+            try:
+                yield
+            finally:
+                self._bar = None
+
     def _offset(self, spacing: float) -> int:
         return offsets_for([spacing], self.rate_hz)[0]
 
@@ -233,6 +252,8 @@ class EvaluationSuite:
         key = (spec, spacing, ba)
         if key not in self._runs:
             self._runs[key] = self._replay(spec, spacing, ba)
+            if self._bar is not None:
+                self._bar.update()
         return dict(self._runs[key])
 
     def _replay(self, spec: SolverSpec, spacing: float, ba: bool) -> dict:
