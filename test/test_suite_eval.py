@@ -132,12 +132,13 @@ def test_tsne_of_a_random_tiny_model(sequence, tmp_path, one_torch_thread):
     net = NetworkConfig(hidden=16, gat_heads=2)
     save_checkpoint(tmp_path / "tiny.pt", build_network(net), net)
     out = tmp_path / "tsne"
-    assert main(["tsne", "--sequence", str(sequence), "--model", str(tmp_path / "tiny.pt"),
+    assert main(["tsne", "--sequence", str(sequence), "--model", str(tmp_path / "tiny.pt"), "--spacing", "0.2",
                  "--out", str(out), "--no-progress", "--set", "tsne.max_pairs=6",
                  "tsne.nodes_per_pair=16", "pipeline.matcher.sift_features=800"]) == 0
     assert (out / "latest" / "tsne.png").read_bytes()[:8] == PNG
     emb = np.load(out / "latest" / "embeddings.npz")
     assert emb["pooled"].shape == (6, 16) and emb["pooled_2d"].shape == (6, 2)
+    assert (np.diff(emb["pair_frames"], axis=1) == 2).all()  # --spacing 0.2 s at 10 Hz
     assert emb["nodes"].shape == (6 * 16, 16) and emb["nodes_2d"].shape == (6 * 16, 2)
     assert np.median(emb["node_sampson"]) < 1e-4  # most graph nodes agree with the true E
 

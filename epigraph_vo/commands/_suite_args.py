@@ -21,12 +21,13 @@ def add_source(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--bag", type=Path, metavar="BAG", help="rosbag2 camera bag with ground_truth (kitti2bag)")
 
 
-def add_config(parser: argparse.ArgumentParser) -> None:
+def add_config(parser: argparse.ArgumentParser,
+               spacing_help: str = "frame spacings in seconds (suite.spacings)") -> None:
     parser.add_argument("--config", type=Path, metavar="FILE",
                         help="suite config (a run's config_used.yaml reruns it) or a pipeline config")
     parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
                         help="suite config overrides, e.g. match_stats_pairs=20 pipeline.graph.k=8")
-    parser.add_argument("--spacing", metavar="S,S,...", help="frame spacings in seconds (suite.spacings)")
+    parser.add_argument("--spacing", metavar="S,S,...", help=spacing_help)
     parser.add_argument("--matcher", metavar="NAME", help="matcher (pipeline.matcher.name)")
     parser.add_argument("--max-frames", type=int, metavar="N", help="only the first N frames (suite.max_frames)")
 
@@ -41,14 +42,21 @@ def parse_spacings(text: str) -> list[float]:
     return values
 
 
-def suite_config(args: argparse.Namespace, extra: dict | None = None):
-    """The SuiteConfig of ``--config`` with ``--set`` and the dedicated flags applied on top."""
+def suite_config(args: argparse.Namespace, extra: dict | None = None, one_spacing: str = ""):
+    """The SuiteConfig of ``--config`` with ``--set`` and the dedicated flags applied on top.
+
+    one_spacing: the key ``--spacing`` sets to its single value (tsne's ``tsne.spacing``)
+    instead of the list ``spacings``.
+    """
     from epigraph_vo.commands.replay import parse_overrides
     from epigraph_vo.config import load_suite
 
     overrides = parse_overrides(args.set)
     if args.spacing:
-        overrides["spacings"] = parse_spacings(args.spacing)
+        spacings = parse_spacings(args.spacing)
+        if one_spacing and len(spacings) != 1:
+            raise SuiteArgumentError(f"--spacing: expected one value in seconds, got '{args.spacing}'")
+        overrides.update({one_spacing: spacings[0]} if one_spacing else {"spacings": spacings})
     if args.matcher:
         overrides["pipeline.matcher.name"] = args.matcher
     if args.max_frames is not None:

@@ -15,7 +15,7 @@ HELP = "t-SNE of a network model's node embeddings (before pooling) and pooled e
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     _suite_args.add_source(parser)
-    _suite_args.add_config(parser)
+    _suite_args.add_config(parser, spacing_help="seconds between the two images of each pair (tsne.spacing)")
     parser.add_argument("--model", default=None, metavar="NAME",
                         help="ARCH/HEAD of a shipped model or a .pt checkpoint (default: pipeline.solver.model)")
     parser.add_argument("--out", required=True, metavar="DIR",
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from epigraph_vo.network.solver import NetworkSolver
 
     extra = {"pipeline.solver.model": args.model} if args.model is not None else {}
-    cfg = _suite_args.suite_config(args, extra)
+    cfg = _suite_args.suite_config(args, extra, one_spacing="tsne.spacing")
     frames, gt, source = _suite_args.open_source(args, cfg)
     t, pipe = cfg.tsne, cfg.pipeline
     _suite_args.limit_torch_threads(cfg.torch_threads)
