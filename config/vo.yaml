@@ -35,6 +35,7 @@
       ransac_threshold_px: 1.0  # classical solvers: inlier threshold in pixels
       ransac_confidence: 0.999  # classical solvers: RANSAC confidence
       model: ''  # network: shipped model name; empty = the benchmark winner
+      torch_threads: 1  # network: torch CPU threads (more oversubscribe a small CPU); 0 = torch's
     odometry:
       keyframe_buffer: 10  # keyframes kept (the BA window reads from them)
       kf_min_parallax_px: 12.0  # new keyframe once the median inlier flow exceeds this

@@ -70,6 +70,7 @@ class SolverConfig:
     ransac_threshold_px: float = 1.0  # classical solvers: inlier threshold in pixels
     ransac_confidence: float = 0.999  # classical solvers: RANSAC confidence
     model: str = ""  # network: shipped model name; empty = the benchmark winner
+    torch_threads: int = 1  # network: torch CPU threads (more oversubscribe a small CPU); 0 = torch's
 
 
 @dataclass

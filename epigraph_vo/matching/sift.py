@@ -16,22 +16,32 @@ class SiftFeatures:
     desc: np.ndarray | None
 
 
-SEARCHES = ("bf", "flann")
+SEARCHES = ("bf", "flann")  # bf: exact, by matrix product; flann: OpenCV's approximate kd-trees
 
 
 def _sift_and_search(n_features: int, search: str):
-    """``cv2.SIFT`` and the descriptor search: exact brute force, or FLANN's randomized kd-trees
-    (approximate: 98-99 % of its matches are the exact ones; it costs less only when frames have
-    thousands of keypoints, see docs/BENCHMARKS.md)."""
+    """``cv2.SIFT`` and the descriptor search: exact brute force (one BLAS matrix product, None
+    here), or FLANN's randomized kd-trees (approximate: 98-99 % of its matches are the exact ones;
+    it costs less only when frames have thousands of keypoints, see docs/BENCHMARKS.md)."""
     import cv2
     if search not in SEARCHES:
         raise MatchingError(f"unknown matcher.sift_search '{search}' "
                             f"(known: {', '.join(SEARCHES)})")
-    if search == "bf":
-        matcher = cv2.BFMatcher(cv2.NORM_L2)
-    else:
+    matcher = None
+    if search == "flann":
         matcher = cv2.FlannBasedMatcher({"algorithm": 1, "trees": 4}, {"checks": 64})  # 1 = KD-tree
     return cv2.SIFT_create(nfeatures=n_features), matcher
+
+
+def squared_distances(d0: np.ndarray, d1: np.ndarray) -> np.ndarray:
+    """``[N0, N1]`` squared L2 distances as one matrix product (torch's, which beats numpy's
+    OpenBLAS here): exact, and several times faster than OpenCV's brute-force matcher."""
+    import torch
+
+    a = torch.from_numpy(np.ascontiguousarray(d0, dtype=np.float32))
+    b = torch.from_numpy(np.ascontiguousarray(d1, dtype=np.float32))
+    D = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * (a @ b.T)
+    return D.clamp_min_(0.0).numpy()
 
 
 class SiftMatcher(Matcher):
@@ -57,15 +67,32 @@ class SiftMatcher(Matcher):
     def _match_features(self, f0: SiftFeatures, f1: SiftFeatures) -> Matches:
         if f0.desc is None or f1.desc is None or len(f0.kpts) < 2 or len(f1.kpts) < 2:
             return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
-        i0, i1, conf = self._ratio_matches(f0.desc, f1.desc)
-        if self.mutual:
-            back = self._nearest(f1.desc, f0.desc)
-            keep = back[i1] == i0
-            i0, i1, conf = i0[keep], i1[keep], conf[keep]
+        if self._bf is None:
+            i0, i1, conf = self._exact_matches(f0.desc, f1.desc)
+        else:
+            i0, i1, conf = self._ratio_matches(f0.desc, f1.desc)
+            if self.mutual:
+                back = self._nearest(f1.desc, f0.desc)
+                keep = back[i1] == i0
+                i0, i1, conf = i0[keep], i1[keep], conf[keep]
         return Matches(f0.kpts[i0], f1.kpts[i1], conf)
 
+    def _exact_matches(self, d0: np.ndarray, d1: np.ndarray):
+        """Ratio test (and mutual check) on the exact distance matrix."""
+        D = squared_distances(d0, d1)
+        two = np.argpartition(D, 1, axis=1)[:, :2]
+        dd = np.take_along_axis(D, two, axis=1)
+        order = np.argsort(dd, axis=1)
+        two, dd = np.take_along_axis(two, order, axis=1), np.sqrt(np.take_along_axis(dd, order, axis=1))
+        ratio = dd[:, 0] / np.maximum(dd[:, 1], 1e-12)
+        keep = ratio < self.ratio
+        if self.mutual:
+            keep &= D.argmin(axis=0)[two[:, 0]] == np.arange(len(d0))
+        i0 = np.flatnonzero(keep)
+        return i0, two[i0, 0], (1.0 - ratio[i0]).astype(np.float32)
+
     def _ratio_matches(self, d0: np.ndarray, d1: np.ndarray):
-        """Indices ``[M]``, ``[M]`` and conf ``[M]`` of the matches that pass the ratio test."""
+        """FLANN: indices ``[M]``, ``[M]`` and conf ``[M]`` of the matches that pass the ratio test."""
         pairs = [p for p in self._bf.knnMatch(d0, d1, k=2) if len(p) == 2]
         if not pairs:
             return np.zeros(0, int), np.zeros(0, int), np.zeros(0, np.float32)

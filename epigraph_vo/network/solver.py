@@ -196,5 +196,6 @@ def _trained_graph(ckpt: dict, path):
 def make_network_solver(cfg) -> NetworkSolver:
     """The network solver of a :class:`epigraph_vo.config.Config` (``solver.model``)."""
     return NetworkSolver(model=cfg.solver.model, device=cfg.matcher.device,
+                         num_threads=cfg.solver.torch_threads,
                          threshold_px=cfg.solver.ransac_threshold_px,
                          confidence=cfg.solver.ransac_confidence)
