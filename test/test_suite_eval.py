@@ -174,3 +174,25 @@ def test_a_spacing_longer_than_the_sequence_is_refused_before_any_run(sequence, 
                  "--out", str(tmp_path), *FAST]) == 2
     assert "1.5 s is 15 frames" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_ctrl_c_leaves_no_results_folder(sequence, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "epigraph_vo.cli", "eval-sequence", "--sequence", str(sequence),
+           "--spacing", "0.1,0.2", "--models", "none", "--out", str(out), *FAST]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while not list(out.glob(".*.partial/*/runs")) and time.monotonic() < deadline:
+        time.sleep(0.05)  # wait until the first pipeline run is being written
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    # 130 from the CLI; now and then the interpreter re-raises SIGINT on its way out (replay
+    # does the same): a shell reports both as 130
+    assert proc.returncode in (130, -signal.SIGINT), err.decode()[-500:]
+    assert "interrupted" in err.decode()
+    assert list(out.iterdir()) == []  # no stamp folder, no partial one, no latest link

@@ -36,6 +36,7 @@ ALIGN = "sim3"  # monocular: scale is unobservable, so estimates are Sim(3)-alig
 METRIC_KEYS = ("ate_rmse", "ape_t_mean", "ape_r_mean", "dte_mean", "dre_mean", "kitti_t_rel",
                "kitti_r_rel", "length_m", "n_poses")
 BA_STAGES = ("window_ms", "residual_ms", "jacobian_ms")
+MIN_FRAMES = 3  # a Sim(3) alignment needs three positions that are not on one line
 
 
 class SuiteError(EpigraphError):
@@ -213,14 +214,14 @@ class EvaluationSuite:
         (self.out / "report.md").write_text(render_markdown(report))
 
     def _check_spacings(self) -> None:
-        """Every spacing must leave two frames to score, before hours of runs are spent."""
+        """Every spacing must leave frames to align and score, before hours of runs are spent."""
         if not self.cfg.spacings:
             raise SuiteError("suite.spacings is empty")
         spacings = list(self.cfg.spacings) + [self.cfg.ablation_spacing]
         for spacing, offset in zip(spacings, offsets_for(spacings, self.rate_hz)):
-            if len(StridedFrames(self.frames, offset, self.cfg.max_frames)) < 2:
+            if len(StridedFrames(self.frames, offset, self.cfg.max_frames)) < MIN_FRAMES:
                 raise SuiteError(f"{self.source}: {spacing:g} s is {offset} frames at {self.rate_hz:.3g} Hz, "
-                                 f"which leaves fewer than 2 of its frames to evaluate")
+                                 f"which leaves fewer than {MIN_FRAMES} of its frames to evaluate")
 
     # -- one pipeline run ------------------------------------------------------------------------
 
