@@ -404,6 +404,30 @@ def unflatten(flat: dict) -> dict:
     return out
 
 
+def parse_overrides(items: list[str], flag: str = "--set") -> dict:
+    """``["a.b=1", "c=x", "d=[1, 2]"]`` -> ``{"a.b": 1, "c": "x", "d": [1, 2]}``: command-line
+    overrides, values read as YAML (numbers first: YAML 1.1 reads ``1e-3`` as a string)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"{flag} expects KEY=VALUE, got '{item}'")
+        out[key.strip()] = _scalar(value, f"{flag} {key.strip()}")
+    return out
+
+
+def _scalar(text: str, where: str):
+    for number in (int, float):
+        try:
+            return number(text)
+        except ValueError:
+            pass
+    try:
+        return yaml.safe_load(text) if text else ""
+    except yaml.YAMLError:
+        raise ConfigError(f"{where}: not a YAML value: '{text}'") from None
+
+
 def from_dict(data: dict | None, base: Config | None = None) -> Config:
     """A config from nested (or dotted) keys on top of ``base`` (default: the defaults)."""
     return _merge(base or Config(), unflatten(_unwrap_ros(data or {})))
@@ -492,6 +516,6 @@ __all__ = [
     "SimulatorConfig",
     "BAConfig",
     "SuiteConfig", "TsneConfig", "load_suite",
-    "load", "from_dict", "to_dict", "flatten", "unflatten", "save", "render_yaml",
+    "load", "from_dict", "to_dict", "flatten", "unflatten", "save", "render_yaml", "parse_overrides",
     "field_types",
 ]

@@ -63,3 +63,14 @@ def test_committed_node_parameter_file_is_generated_from_the_schema():
     committed = (Path(__file__).parents[1] / "config" / "vo.yaml").read_text()
     assert committed == config.render_yaml(config.Config(), ros=True), (
         "config/vo.yaml is stale: run `epigraph-vo config --ros > config/vo.yaml`")
+
+
+def test_command_line_overrides_read_numbers_and_yaml():
+    assert config.parse_overrides(["graph.tau=1e-3", "graph.k=8", "matcher.name=loftr",
+                                   "ros.base_to_camera=[0, 0, 1, 1, 0, 0, 0]", "x="]) == {
+        "graph.tau": 1e-3, "graph.k": 8, "matcher.name": "loftr",
+        "ros.base_to_camera": [0, 0, 1, 1, 0, 0, 0], "x": ""}
+    with pytest.raises(ConfigError, match="--sim expects KEY=VALUE, got 'oops'"):
+        config.parse_overrides(["oops"], "--sim")
+    with pytest.raises(ConfigError, match="--set a: not a YAML value"):
+        config.parse_overrides(["a=[1, 2"])

@@ -48,7 +48,7 @@ def suite_config(args: argparse.Namespace, extra: dict | None = None, one_spacin
     one_spacing: the key ``--spacing`` sets to its single value (tsne's ``tsne.spacing``)
     instead of the list ``spacings``.
     """
-    from epigraph_vo.commands.replay import parse_overrides
+    from epigraph_vo.config import parse_overrides
     from epigraph_vo.config import load_suite
 
     overrides = parse_overrides(args.set)

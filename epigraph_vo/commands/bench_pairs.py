@@ -46,34 +46,6 @@ def _ratios(text: str) -> list[float]:
     return ratios
 
 
-def _sim_overrides(items: list[str]) -> dict:
-    """``["mode=general", "spacings=[1,5]"]`` -> ``{"mode": "general", "spacings": [1, 5]}``."""
-    import yaml
-
-    from epigraph_vo.evaluation.pair_benchmark import BenchmarkError
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise BenchmarkError(f"--sim expects KEY=VALUE, got '{item}'")
-        try:
-            parsed = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise BenchmarkError(f"--sim {key}: not a YAML value: '{value}'") from None
-        out[key.strip()] = _float_or(parsed, value)
-    return out
-
-
-def _float_or(parsed, text: str):
-    """YAML 1.1 reads ``1e-3`` as a string: numbers written so are read as numbers."""
-    if not isinstance(parsed, str):
-        return parsed
-    try:
-        return float(text)
-    except ValueError:
-        return parsed
-
-
 def run(args) -> int:
     from tqdm import tqdm
 
@@ -83,7 +55,8 @@ def run(args) -> int:
 
     ratios = _ratios(args.outliers)  # cheap checks before any model is loaded
     cfg = config.load(args.config)
-    sim_cfg = config.from_dict(_sim_overrides(args.sim), config.SimulatorConfig())
+    sim_overrides = config.parse_overrides(args.sim, "--sim")
+    sim_cfg = config.from_dict(sim_overrides, config.SimulatorConfig())
     sim = make_simulator(sim_cfg)
     solvers = select_solvers(cfg, args.models)
     # One stream for all ratios: the same motions and scenes at every ratio, only the outliers
@@ -97,7 +70,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps({"seed": args.seed, "pairs": args.pairs, "outliers": ratios,
                           "n_matches": sim_cfg.n_matches, "mode": sim_cfg.mode,
-                          "sim": _sim_overrides(args.sim), "results": rows}))
+                          "sim": sim_overrides, "results": rows}))
     return 0
 
 

@@ -26,21 +26,6 @@ def add_arguments(parser) -> None:
     parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap", help="odometry bag storage")
 
 
-def parse_overrides(items: list[str]) -> dict:
-    """``["a.b=1", "c=x"]`` -> ``{"a.b": 1, "c": "x"}`` with YAML scalars (numbers, booleans)."""
-    import yaml
-
-    from epigraph_vo.config import ConfigError
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"override '{item}' is not KEY=VALUE")
-        out[key] = yaml.safe_load(value) if value else ""
-    return out
-
-
 def load_sequence(path: str, cfg):
     """Frames and ``(gt_stamps, gt_poses)`` (or None) from a bag or a KITTI sequence folder."""
     from pathlib import Path
@@ -80,7 +65,7 @@ def run(args) -> int:
     from epigraph_vo import config
     from epigraph_vo.odometry.pipeline import OdometryPipeline
 
-    overrides = parse_overrides(args.set)
+    overrides = config.parse_overrides(args.set)
     if args.ba:
         overrides["ba.enabled"] = True
     cfg = config.load(args.config, overrides)

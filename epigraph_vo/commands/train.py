@@ -25,36 +25,11 @@ def add_arguments(parser) -> None:
                              "(value parsed as YAML; repeatable)")
 
 
-def _overrides(items: list[str]) -> dict:
-    from epigraph_vo.config import ConfigError
-
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"--set expects KEY=VALUE, got '{item}'")
-        out[key.strip()] = _number_or_yaml(value)
-    return out
-
-
-def _number_or_yaml(text: str):
-    """YAML 1.1 reads ``1e-3`` as a string; numbers are read as numbers first."""
-    import yaml
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        return float(text)
-    except ValueError:
-        return yaml.safe_load(text)
-
-
 def run(args) -> int:
     from epigraph_vo import config
     from epigraph_vo.network.train import train
 
-    cfg = config.load_train(args.config, _overrides(args.overrides))
+    cfg = config.load_train(args.config, config.parse_overrides(args.overrides))
     metrics = train(cfg, args.out, resume=args.resume)
     if metrics and os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 speaks
         log.info("best epoch %s: %s", metrics.get("epoch"), ", ".join(
