@@ -3,6 +3,7 @@
   python benchmarks/bench_odometry.py accuracy [--frames 300]   # replay: ATE, KITTI t_rel/r_rel per solver
   python benchmarks/bench_odometry.py latency  [--frames 200]   # per-stage latency, sift at 640x192
   python benchmarks/bench_odometry.py rss      [--frames 1000]  # vo_node peak RSS over N frames
+  python benchmarks/bench_odometry.py ba       [--frames 300]   # replay ATE without and with local BA
 
 Every solver runs on the same frames in the same process, so the network is compared with
 RANSAC and MAGSAC++ under identical load. Prints markdown tables.
@@ -66,6 +67,23 @@ def accuracy(args) -> None:
                 m = result.metrics
                 print(f"| {name} | {method} | {_fmt(m['ate_rmse'], 3)} | {_fmt(m['kitti_t_rel'], 2)} | "
                       f"{_fmt(m['kitti_r_rel'], 2)} | {result.n_lost} | {m['length_m']:.0f} |")
+
+
+def ba(args) -> None:
+    """Sim(3) ATE without and with local BA, same frames, same solver (the BA issue's target)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sources = {"sample bag": SAMPLE_BAG,
+                   f"rendered {args.frames} frames, seed {args.seed}": render(args.frames, args.seed, tmp / "seq")}
+        print("| sequence | solver | ATE without BA [m] | ATE with BA [m] | ratio | BA window median / p90 [ms] |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        for name, source in sources.items():
+            for method in solvers():
+                off = replay(source, method, tmp / "off")
+                on = replay(source, method, tmp / "on", {"ba.enabled": True})
+                a, b = off.metrics["ate_rmse"], on.metrics["ate_rmse"]
+                w = on.timing["ba"]["summary_ms"]["window_ms"]
+                print(f"| {name} | {method} | {a:.3f} | {b:.3f} | {b / a:.2f} | {w['median']:.1f} / {w['p90']:.1f} |")
 
 
 def _fmt(value, digits: int) -> str:
@@ -138,16 +156,16 @@ def rss(args) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=("accuracy", "latency", "rss"))
+    parser.add_argument("what", choices=("accuracy", "latency", "rss", "ba"))
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--seed", type=int, default=42)
     parser.add_argument("--warmup", type=int, default=100)
     args = parser.parse_args()
-    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000}[args.what]
+    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000, "ba": 300}[args.what]
     import logging
     logging.basicConfig(level=logging.WARNING)
     t0 = time.time()
-    {"accuracy": accuracy, "latency": latency, "rss": rss}[args.what](args)
+    {"accuracy": accuracy, "latency": latency, "rss": rss, "ba": ba}[args.what](args)
     print(f"\n({args.what}: {time.time() - t0:.0f} s; {os.cpu_count()} cores)", file=sys.stderr)
 
 

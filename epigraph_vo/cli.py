@@ -38,16 +38,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(levelname)s %(name)s: %(message)s")
+    command = "?"
     try:
+        args = build_parser().parse_args(argv)
+        command = args.command
+        logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                            format="%(levelname)s %(name)s: %(message)s")
         return int(args._run(args) or 0)
     except EpigraphError as exc:
-        print(f"epigraph-vo {args.command}: error: {exc}", file=sys.stderr)
+        print(f"epigraph-vo {command}: error: {exc}", file=sys.stderr)
         return EXIT_USER_ERROR
-    except KeyboardInterrupt:
-        print(f"epigraph-vo {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt:  # also while heavy modules are still importing
+        print(f"epigraph-vo {command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

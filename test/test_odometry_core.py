@@ -113,3 +113,15 @@ def test_ground_height_recovers_the_road_below_a_pitched_camera():
     h = ground_height_unit(x1, x2, T21[:3, :3], t)
     assert h == pytest.approx(1.65 / np.linalg.norm(T21[:3, 3]), rel=1e-3)  # distance: rotation-free
     assert ground_height_unit(x1[:5], x2[:5], T21[:3, :3], t) is None  # too few points
+
+
+def test_a_replay_whose_trajectory_cannot_be_aligned_still_writes_its_results(street, tmp_path):
+    """Two poses give no Sim(3) alignment: the run keeps its poses and timings, without metrics."""
+    from epigraph_vo.odometry.pipeline import OdometryPipeline
+
+    frames = [street[i] for i in range(2)]
+    gt = (street.stamps[:2], street.poses[:2])
+    result = OdometryPipeline(frames, classical(), tmp_path / "run", gt=gt, progress=False).run()
+    assert result.metrics is None
+    assert (tmp_path / "run" / "trajectory.kitti").read_text().count("\n") == 2
+    assert (tmp_path / "run" / "timing.json").is_file() and not (tmp_path / "run" / "metrics.json").exists()

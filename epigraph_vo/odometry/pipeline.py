@@ -159,7 +159,12 @@ class OdometryPipeline:
         if idx is None:
             log.warning("ground truth does not cover every image stamp: not evaluated")
             return None, ""
-        result = evaluate(np.asarray(gt_poses)[idx], self._poses(), "sim3")
+        from epigraph_vo.errors import EpigraphError
+        try:
+            result = evaluate(np.asarray(gt_poses)[idx], self._poses(), "sim3")
+        except EpigraphError as exc:  # e.g. too few or collinear poses to align: keep the run
+            log.warning("trajectory not evaluated: %s", exc)
+            return None, ""
         metrics = result.to_dict()
         (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
         table = result.format_table()
