@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from epigraph_vo.geometry import invert
+from epigraph_vo.worker import Worker, take_all
 
 log = logging.getLogger(__name__)
 
@@ -57,13 +58,7 @@ class LocalMapper:
         self.asynchronous = bool(asynchronous)
         self._lock = threading.Lock()  # guards _pending and the adjuster between the two threads
         self._pending: dict[int, np.ndarray] = {}
-        self._queue: list[KeyframeEvent] = []
-        self._wake = threading.Condition()
-        self._running = True
-        self._worker = None
-        if self.asynchronous:
-            self._worker = threading.Thread(target=self._work, name="local_ba", daemon=True)
-            self._worker.start()
+        self._worker = Worker("local_ba", self._adjust, take=take_all) if self.asynchronous else None
 
     # -- the tracker's side ----------------------------------------------------------------------
 
@@ -75,12 +70,10 @@ class LocalMapper:
             self._pending.clear()
 
     def submit(self, event: KeyframeEvent) -> None:
-        if not self.asynchronous:
+        if self._worker is None:
             self._adjust([event])
-            return
-        with self._wake:
-            self._queue.append(event)
-            self._wake.notify()
+        else:
+            self._worker.put(event)
 
     def collect(self) -> dict[int, np.ndarray]:
         """Refined ``T_odom_cam`` per keyframe id since the last call (the tracker applies them)."""
@@ -89,26 +82,10 @@ class LocalMapper:
         return out
 
     def close(self) -> None:
-        with self._wake:
-            self._running = False
-            self._wake.notify_all()
         if self._worker is not None:
-            self._worker.join(timeout=10.0)
+            self._worker.close()
 
-    # -- the BA side -------------------------------------------------------------------------------
-
-    def _work(self) -> None:
-        while True:
-            with self._wake:
-                while self._running and not self._queue:
-                    self._wake.wait(timeout=0.5)
-                if not self._running:
-                    return
-                events, self._queue = self._queue, []
-            try:
-                self._adjust(events)
-            except Exception:  # noqa: BLE001 - BA must never take the odometry down
-                log.exception("local BA failed; odometry continues without this window")
+    # -- the BA side (the worker thread when asynchronous) ---------------------------------------
 
     def _adjust(self, events: list[KeyframeEvent]) -> None:
         with self._lock:

@@ -19,7 +19,6 @@ step in the pose, never in the stamps); past messages are not re-published.
 """
 from __future__ import annotations
 
-import collections
 import threading
 
 import numpy as np
@@ -35,6 +34,7 @@ from std_srvs.srv import Trigger
 
 from epigraph_vo import config as config_mod
 from epigraph_vo.data.frame import Frame
+from epigraph_vo.worker import Worker
 from epigraph_vo.odometry.base_frame import camera_to_base, extrinsic_to_T, twist_from_delta
 from epigraph_vo.ros.conversions import (UnsupportedImage, camera_info_to_K, image_to_gray,
                                          pose_to_msg, stamp_to_sec)
@@ -56,10 +56,7 @@ class VoNode(Node):
         if ros.processing_policy not in ("latest", "every_frame"):
             raise config_mod.ConfigError(
                 f"ros.processing_policy must be latest or every_frame, got '{ros.processing_policy}'")
-        self._queue: collections.deque = collections.deque(maxlen=depth)
-        self._wake = threading.Condition()
         self._lock = threading.Lock()  # guards the core between the worker and ~/reset
-        self._running = True
         self._path = Path()
         self._path.header.frame_id = ros.odom_frame
         self._last_stamp: float | None = None
@@ -81,8 +78,7 @@ class VoNode(Node):
                                  qos_profile_sensor_data)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.tf_broadcaster = self._make_tf_broadcaster() if ros.publish_tf else None
-        self._worker = threading.Thread(target=self._work, name="vo_worker", daemon=True)
-        self._worker.start()
+        self._worker = Worker("vo_worker", self._process, maxlen=depth)
         self.get_logger().info(
             f"vo_node: matcher={self.cfg.matcher.name} solver={self.cfg.solver.method} "
             f"policy={ros.processing_policy} image={ros.image_topic} -> {ros.odom_topic}")
@@ -146,19 +142,15 @@ class VoNode(Node):
             self.get_logger().warning(f"image skipped: {exc}", throttle_duration_sec=WARN_PERIOD_S)
             return
         frame = Frame(stamp_to_sec(msg.header.stamp), gray, self._K.copy())
-        with self._wake:
-            if len(self._queue) == self._queue.maxlen:
-                self.n_dropped += 1
-            self._queue.append((frame, msg.header.stamp))
-            self._wake.notify()
+        if not self._worker.put((frame, msg.header.stamp)):
+            self.n_dropped += 1  # `latest`: the stale frame was dropped for this one
 
     def _on_reset(self, request, response):
         with self._lock:
             self.vo.reset()
             self._path.poses.clear()
             self._last_stamp = None
-        with self._wake:
-            self._queue.clear()
+        self._worker.clear()
         response.success = True
         response.message = "odometry reset: the next image starts a new trajectory at the origin"
         self.get_logger().info(response.message)
@@ -166,14 +158,9 @@ class VoNode(Node):
 
     # -- worker --------------------------------------------------------------------------------
 
-    def _work(self) -> None:
-        while True:
-            with self._wake:
-                while self._running and not self._queue:
-                    self._wake.wait(timeout=0.5)
-                if not self._running:
-                    return
-                frame, stamp_msg = self._queue.popleft()
+    def _process(self, items) -> None:
+        """On the worker thread: the odometry core, then publishing."""
+        for frame, stamp_msg in items:
             try:
                 with self._lock:
                     est = self.vo.process(frame)
@@ -226,10 +213,7 @@ class VoNode(Node):
         self.tf_broadcaster.sendTransform(tf)
 
     def shutdown(self) -> None:
-        with self._wake:
-            self._running = False
-            self._wake.notify_all()
-        self._worker.join(timeout=5.0)
+        self._worker.close(timeout=5.0)
         if self.mapper is not None:
             self.mapper.close()
 
