@@ -70,7 +70,9 @@ else
 fi
 
 # -- odometry pipeline and node (issue: odometry) ----------------------------------------------
-for what in accuracy latency rss; do step "bench_odometry_$what" "$PY" benchmarks/bench_odometry.py "$what"; done
+for what in accuracy latency rss ba; do
+  step "bench_odometry_$what" env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_odometry.py "$what"
+done
 
 # -- local bundle adjustment (issue: BA) -------------------------------------------------------
 step bench_ba "$PY" benchmarks/bench_ba.py
