@@ -25,10 +25,10 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-pytorch-pip</exec_depend>
-  <exec_depend>python3-kornia-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>python3-gtsam-pip</exec_depend>
+  <exec_depend>python3-sklearn</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <!-- torch-geometric, kornia, rosbags and the gtsam Python bindings have no rosdep keys:
+       `pip install -r requirements.txt` (exact pins) installs them, as `make` does. -->
 
   <test_depend>python3-pytest</test_depend>
 
