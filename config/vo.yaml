@@ -60,6 +60,7 @@
       publish_tf: true  # odom -> child_frame via tf2_ros where it is installed
       base_to_camera: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
       processing_policy: latest  # latest (live: drop stale frames) | every_frame (bags)
+      speed_topic: ''  # odometry.scale_policy external: nav_msgs/Odometry whose twist gives the speed
       path_max_length: 10000  # poses kept in nav_msgs/Path
     ba:
       enabled: false  # refine keyframe poses with local BA (pipeline and node)

@@ -102,6 +102,7 @@ class RosConfig:
     # base_link -> camera_optical extrinsic as x y z qw qx qy qz; identity publishes the camera itself
     base_to_camera: list = field(default_factory=lambda: [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     processing_policy: str = "latest"  # latest (live: drop stale frames) | every_frame (bags)
+    speed_topic: str = ""  # odometry.scale_policy external: nav_msgs/Odometry whose twist gives the speed
     path_max_length: int = 10000  # poses kept in nav_msgs/Path
 
 

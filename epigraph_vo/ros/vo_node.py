@@ -77,6 +77,8 @@ class VoNode(Node):
         self.create_subscription(CameraInfo, ros.camera_info_topic, self._on_camera_info,
                                  qos_profile_sensor_data)
         self.create_service(Trigger, "~/reset", self._on_reset)
+        if ros.speed_topic:  # wheel odometry or GNSS: the `external` scale policy's speed
+            self.create_subscription(Odometry, ros.speed_topic, self._on_speed, 10)
         self.tf_broadcaster = self._make_tf_broadcaster() if ros.publish_tf else None
         self._worker = Worker("vo_worker", self._process, maxlen=depth)
         self.get_logger().info(
@@ -144,6 +146,12 @@ class VoNode(Node):
         frame = Frame(stamp_to_sec(msg.header.stamp), gray, self._K.copy())
         if not self._worker.put((frame, msg.header.stamp)):
             self.n_dropped += 1  # `latest`: the stale frame was dropped for this one
+
+    def _on_speed(self, msg: Odometry) -> None:
+        v = msg.twist.twist.linear
+        speed = float(np.sqrt(v.x * v.x + v.y * v.y + v.z * v.z))
+        if np.isfinite(speed):
+            self.vo.scale.set_external_speed(speed)
 
     def _on_reset(self, request, response):
         with self._lock:
