@@ -69,7 +69,7 @@
       huber_k: 2.0  # Huber threshold on the reprojection error, px
       max_iterations: 1  # LM iterations per window (a keyframe gets about W over its windows)
       relative_error_tol: 0.001  # LM stops when the error falls by less than this share
-      relative_pose_sigma: 1.0  # scale on the sigmas of the relative-pose factors
+      relative_pose_sigma: 2.0  # scale on the odometry's relative-pose sigmas (optimistic)
       default_rot_sigma_deg: 0.5  # relative poses given without a covariance: rotation
       default_trans_sigma_rel: 0.1  # ... and translation, as a fraction of the step length
       anchor_sigma: 1.0e-06  # prior on the oldest kept pose, m and rad (effectively fixed)

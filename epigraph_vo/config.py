@@ -239,7 +239,7 @@ class BAConfig:
     huber_k: float = 2.0  # Huber threshold on the reprojection error, px
     max_iterations: int = 1  # LM iterations per window (a keyframe gets about W over its windows)
     relative_error_tol: float = 1.0e-3  # LM stops when the error falls by less than this share
-    relative_pose_sigma: float = 1.0  # scale on the sigmas of the relative-pose factors
+    relative_pose_sigma: float = 2.0  # scale on the odometry's relative-pose sigmas (optimistic)
     default_rot_sigma_deg: float = 0.5  # relative poses given without a covariance: rotation
     default_trans_sigma_rel: float = 0.1  # ... and translation, as a fraction of the step length
     anchor_sigma: float = 1.0e-6  # prior on the oldest kept pose, m and rad (effectively fixed)
