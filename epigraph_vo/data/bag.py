@@ -22,6 +22,7 @@ import numpy as np
 
 from epigraph_vo.config import RosConfig
 from epigraph_vo.data.frame import Frame
+from epigraph_vo.data.image_msg import ImageMessageError, decode_image
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.files import atomic_path
 
@@ -39,7 +40,6 @@ IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 ODOMETRY = "nav_msgs/msg/Odometry"
-CHANNELS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
 
 
 class BagError(EpigraphError):
@@ -217,17 +217,10 @@ def _decode_image(msg, msgtype: str) -> np.ndarray:
         if image is None:
             raise BagError(f"a compressed image ({msg.format!r}) cannot be decoded")
         return image
-    channels = CHANNELS.get(msg.encoding)
-    if channels is None:
-        raise BagError(f"image encoding {msg.encoding!r} is not supported (use {', '.join(CHANNELS)})")
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.asarray(msg.data, np.uint8)
-    if step < w * channels or data.size < h * step:
-        raise BagError(f"a {w}x{h} {msg.encoding} image has step {step} and {data.size} bytes")
-    image = data[:h * step].reshape(h, step)[:, :w * channels].reshape(h, w, channels)
-    if channels == 1:
-        return image[:, :, 0].copy()
-    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if msg.encoding == "bgr8" else cv2.COLOR_RGB2GRAY)
+    try:
+        return decode_image(msg)
+    except ImageMessageError as exc:
+        raise BagError(str(exc)) from None
 
 
 def _stamp(msg) -> float:

@@ -6,28 +6,6 @@ import numpy as np
 
 from epigraph_vo.geometry import make_pose, quat_to_rot, rot_to_quat
 
-ENCODINGS = {"mono8": 1, "bgr8": 3, "rgb8": 3}
-
-
-class UnsupportedImage(ValueError):
-    """An image message the node cannot use (encoding or layout); the node warns and skips it."""
-
-
-def image_to_gray(msg) -> np.ndarray:
-    """sensor_msgs/Image (mono8, bgr8, rgb8) -> ``[H, W]`` uint8, honouring the row ``step``."""
-    channels = ENCODINGS.get(msg.encoding)
-    if channels is None:
-        raise UnsupportedImage(f"encoding '{msg.encoding}' (supported: {', '.join(ENCODINGS)})")
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data
-    if h == 0 or w == 0 or step < w * channels or data.size < h * step:
-        raise UnsupportedImage(f"{w}x{h} image with step {step} and {data.size} bytes is inconsistent")
-    img = data[: h * step].reshape(h, step)[:, : w * channels].reshape(h, w, channels)
-    if channels == 1:
-        return img[:, :, 0].copy()
-    r, g, b = (img[..., 2], img[..., 1], img[..., 0]) if msg.encoding == "bgr8" else (img[..., 0], img[..., 1], img[..., 2])
-    return np.clip(0.299 * r + 0.587 * g + 0.114 * b + 0.5, 0, 255).astype(np.uint8)
-
 
 def camera_info_to_K(msg) -> np.ndarray | None:
     """sensor_msgs/CameraInfo -> ``[3, 3]`` K, or None when it is unset (all zeros) or invalid."""

@@ -36,8 +36,8 @@ from epigraph_vo import config as config_mod
 from epigraph_vo.data.frame import Frame
 from epigraph_vo.worker import Worker
 from epigraph_vo.odometry.base_frame import camera_to_base, extrinsic_to_T, twist_from_delta
-from epigraph_vo.ros.conversions import (UnsupportedImage, camera_info_to_K, image_to_gray,
-                                         pose_to_msg, stamp_to_sec)
+from epigraph_vo.data.image_msg import ImageMessageError, decode_image
+from epigraph_vo.ros.conversions import camera_info_to_K, pose_to_msg, stamp_to_sec
 
 WARN_PERIOD_S = 5.0  # throttle for repeated warnings
 UNKNOWN_VARIANCE = 1e6  # twist variance when it cannot be computed (first frame)
@@ -139,8 +139,8 @@ class VoNode(Node):
             self._waiting_image = msg
             return
         try:
-            gray = image_to_gray(msg)
-        except UnsupportedImage as exc:
+            gray = decode_image(msg)
+        except ImageMessageError as exc:
             self.get_logger().warning(f"image skipped: {exc}", throttle_duration_sec=WARN_PERIOD_S)
             return
         frame = Frame(stamp_to_sec(msg.header.stamp), gray, self._K.copy())
