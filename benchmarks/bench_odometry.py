@@ -54,11 +54,16 @@ def replay(source: Path, method: str, out: Path, extra: dict | None = None):
     return OdometryPipeline(frames, cfg, out, gt=gt, progress=False).run()
 
 
+def sequences(args, tmp: Path) -> dict[str, Path]:
+    """The two sequences of the accuracy tables: the sample bag and a fresh render."""
+    return {"sample bag (bags/sample_street)": SAMPLE_BAG,
+            f"rendered, {args.frames} frames, seed {args.seed}": render(args.frames, args.seed, tmp / "seq")}
+
+
 def accuracy(args) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        sources = {"sample bag (bags/sample_street)": SAMPLE_BAG,
-                   f"rendered, {args.frames} frames, seed {args.seed}": render(args.frames, args.seed, tmp / "seq")}
+        sources = sequences(args, tmp)
         print("| sequence | solver | Sim(3) ATE [m] | KITTI t_rel [%] | KITTI r_rel [deg/100 m] | lost | length [m] |")
         print("| --- | --- | --- | --- | --- | --- | --- |")
         for name, source in sources.items():
@@ -73,8 +78,7 @@ def ba(args) -> None:
     """Sim(3) ATE without and with local BA, same frames, same solver (the BA issue's target)."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        sources = {"sample bag": SAMPLE_BAG,
-                   f"rendered {args.frames} frames, seed {args.seed}": render(args.frames, args.seed, tmp / "seq")}
+        sources = sequences(args, tmp)
         print("| sequence | solver | ATE without BA [m] | ATE with BA [m] | ratio | BA window median / p90 [ms] |")
         print("| --- | --- | --- | --- | --- | --- |")
         for name, source in sources.items():
