@@ -55,10 +55,9 @@ class LocalMapper:
         self._make_adjuster = lambda: make_bundle_adjuster(ba_cfg)
         self.adjuster = self._make_adjuster()
         self.profile = BAProfile()
-        self.asynchronous = bool(asynchronous)
         self._lock = threading.Lock()  # guards _pending and the adjuster between the two threads
         self._pending: dict[int, np.ndarray] = {}
-        self._worker = Worker("local_ba", self._adjust, take=take_all) if self.asynchronous else None
+        self._worker = Worker("local_ba", self._adjust, take=take_all) if asynchronous else None
 
     # -- the tracker's side ----------------------------------------------------------------------
 
