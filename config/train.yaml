@@ -17,6 +17,7 @@ lambda_F: 1.0  # lambda_F on |E_pr - E_gt|_F
 lambda_svd: 0.1  # lambda_SVD on (s1 - s2)^2 + s3^2
 lambda_yaw: 1.0  # lambda_psi on the wrapped yaw error (radians)
 lambda_inlier: 1.0  # nullspace head: weight of the inlier BCE
+init: ''  # checkpoint whose weights start the run (fine-tuning); empty = random
 network:
   architecture: gcn3gat  # gat2gcn | gcn3gat | gin_sumpool | crossgraph
   head: nullspace  # regression (the paper's q, t MLPs) | nullspace (weighted 8-point)
@@ -44,7 +45,7 @@ data:
   seed: 11  # simulator stream; training seeds stay < 1000, bench-pairs uses others
   cache: ''  # cached real pairs (.npz file or folder of shards); empty = none
   val_fraction: 0.2  # share held out for validation (the paper's 80/20 split)
-  inlier_tau: 0.0001  # Sampson threshold of the inlier labels under the true E
+  inlier_tau: 0.0001  # Sampson threshold of the inlier labels under the true E (normalized units^2); 1e-4 for the shipped models' first stage, 2e-5 (1.7 px at f = 370 px) for their fine-tuning (MODEL_CARD.md)
   sim:
     mode: kitti  # kitti (car motion, street scene) | general (6-DoF, aerial/handheld) | mixed
     general_fraction: 0.3  # mixed mode: share of pairs drawn in the general 6-DoF mode

@@ -36,6 +36,7 @@
       ransac_confidence: 0.999  # classical solvers: RANSAC confidence
       model: ''  # network: shipped model name; empty = the benchmark winner
       torch_threads: 1  # network: torch CPU threads (more oversubscribe a small CPU); 0 = torch's
+      refine_kernel_px: 0.5  # network nullspace head: kernel scale of its Sampson refinement; 0 = off
     odometry:
       keyframe_buffer: 10  # keyframes kept (the BA window reads from them)
       kf_min_parallax_px: 12.0  # new keyframe once the median inlier flow exceeds this

@@ -71,6 +71,7 @@ class SolverConfig:
     ransac_confidence: float = 0.999  # classical solvers: RANSAC confidence
     model: str = ""  # network: shipped model name; empty = the benchmark winner
     torch_threads: int = 1  # network: torch CPU threads (more oversubscribe a small CPU); 0 = torch's
+    refine_kernel_px: float = 0.5  # network nullspace head: kernel scale of its Sampson refinement; 0 = off
 
 
 @dataclass
@@ -164,7 +165,7 @@ class TrainDataConfig:
     seed: int = 11  # simulator stream; training seeds stay < 1000, bench-pairs uses others
     cache: str = ""  # cached real pairs (.npz file or folder of shards); empty = none
     val_fraction: float = 0.2  # share held out for validation (the paper's 80/20 split)
-    inlier_tau: float = 1.0e-4  # Sampson threshold of the inlier labels under the true E
+    inlier_tau: float = 2.0e-5  # Sampson threshold of the inlier labels under the true E (normalized units^2: 1.7 px at f = 370 px)
     sim: SimulatorConfig = field(default_factory=SimulatorConfig)
 
 
@@ -185,6 +186,7 @@ class TrainConfig:
     lambda_svd: float = 0.1  # lambda_SVD on (s1 - s2)^2 + s3^2
     lambda_yaw: float = 1.0  # lambda_psi on the wrapped yaw error (radians)
     lambda_inlier: float = 1.0  # nullspace head: weight of the inlier BCE
+    init: str = ""  # checkpoint whose weights start the run (fine-tuning); empty = random
     network: NetworkConfig = field(default_factory=NetworkConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
     data: TrainDataConfig = field(default_factory=TrainDataConfig)

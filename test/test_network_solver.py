@@ -39,7 +39,10 @@ def test_solve_gives_a_pose_with_timings_and_inliers(tmp_path, pair):
     assert est.scale is not None and est.scale > 0
     assert est.inliers.shape == (len(pair),) and est.inliers.sum() >= 8
     assert est.n_nodes == len(pair)  # tau = 1 keeps every match
-    assert set(est.timing_ms) == {"graph", "network", "pose"}
+    assert set(est.timing_ms) == {"graph", "network", "pose", "refine"}
+    unrefined = NetworkSolver(model=f"{untrained(tmp_path)}/nullspace", refine_kernel_px=0)
+    assert set(unrefined.solve(pair.matches, pair.K0, pair.K1).timing_ms) == {
+        "graph", "network", "pose"}
     regression = NetworkSolver(model=f"{untrained(tmp_path)}/regression")
     assert regression.solve(pair.matches, pair.K0, pair.K1).inliers.all()
     finished = NetworkSolver(model=f"{untrained(tmp_path)}/nullspace+magsac")
@@ -90,3 +93,20 @@ def test_shipped_models_solve_easy_pairs(model):
         assert est.ok and 0.2 < est.scale < 5.0  # metres: the simulator drives 0.5-2 m a frame
         errors.append(max(float(dre_deg(p.R, est.R)), float(dte_deg(p.t, est.t))))
     assert np.median(errors) < 5.0, errors
+
+
+def test_the_refinement_lifts_the_nullspace_head_past_its_eight_point_solve():
+    """On clean car-like pairs the weighted eight-point solve is biased (short forward baselines);
+    the Sampson refinement of the same weights removes the bias."""
+    from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
+    sim = make_simulator(SimulatorConfig(n_matches=1000))
+    pairs = [sim.pair(5252, i, outlier_ratio=0.0) for i in range(8)]
+    medians = {}
+    for kernel in (0.0, 0.5):
+        solver = NetworkSolver(model="gcn3gat/nullspace", refine_kernel_px=kernel)
+        errors = []
+        for p in pairs:
+            est = solver.solve(p.matches, p.K0, p.K1)
+            errors.append(max(float(dre_deg(p.R, est.R)), float(dte_deg(p.t, est.t))))
+        medians[kernel] = float(np.median(errors))
+    assert medians[0.5] < 0.5 < medians[0.0], medians

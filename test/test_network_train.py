@@ -64,6 +64,21 @@ def test_resume_continues_from_the_last_epoch(tmp_path):
     assert read_checkpoint(out / "last.pt")["epoch"] == 2  # epochs completed
 
 
+def test_init_starts_from_a_checkpoint_and_refuses_another_network(tmp_path):
+    first = tmp_path / "first"
+    train(config.load_train(write_tiny(tmp_path)), first)
+    # lr 0: Adam changes nothing, so the fine-tuned weights are exactly the initial ones
+    tuned = tmp_path / "tuned"
+    train(config.load_train(write_tiny(tmp_path, lr=0.0, init=str(first / "best.pt"))), tuned)
+    start, _ = load_network(first / "best.pt")
+    end, _ = load_network(tuned / "best.pt")
+    assert all(torch.equal(v, end.state_dict()[k]) for k, v in start.state_dict().items())
+    other = config.load_train(write_tiny(tmp_path, init=str(first / "best.pt")),
+                              {"network.architecture": "gin_sumpool"})
+    with pytest.raises(TrainError, match="init weights are a gcn3gat/nullspace network"):
+        train(other, tmp_path / "other")
+
+
 def test_cli_reports_user_errors_in_one_line(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("network:\n  architecture: gcn3gat\n  hiden: 8\n")

@@ -303,7 +303,9 @@ def _ablation_solver(spec: SolverSpec, cfg):
 
     trained = NetworkSolver(model=spec.model, device=cfg.matcher.device).graph_cfg
     return NetworkSolver(model=spec.model, graph_cfg=dataclasses.replace(trained, variant=spec.variant),
-                         device=cfg.matcher.device)
+                         device=cfg.matcher.device, threshold_px=cfg.solver.ransac_threshold_px,
+                         confidence=cfg.solver.ransac_confidence,
+                         refine_kernel_px=cfg.solver.refine_kernel_px)
 
 
 def _json_default(value):

@@ -9,7 +9,9 @@ Shipped models live in ``epigraph_vo/models/<architecture>.pt``; a model is name
 so it offers three names:
 
 - ``.../regression``: the paper's head, ``q`` and ``t`` regressed from the pooled graph;
-- ``.../nullspace``: the weighted eight-point solve of the per-node inlier weights;
+- ``.../nullspace``: the weighted eight-point solve of the per-node inlier weights, then a
+  weighted robust Sampson refinement on the essential manifold from that pose and the
+  regression head's (:func:`epigraph_vo.geometry.refine.refine_relative_pose`, timed ``refine``);
 - ``.../nullspace+magsac``: the nodes that head keeps (weight > 0.5), finished by OpenCV's
   MAGSAC++ (as Yi et al. 2018 report "ours + RANSAC"): the network prunes, MAGSAC++ is precise.
 
@@ -81,13 +83,15 @@ class NetworkSolver(RelativePoseSolver):
     checkpoint was trained with (a network should see graphs built as in its training);
     device: ``cpu``, ``cuda``... (``auto`` picks CUDA where available); num_threads: torch CPU
     threads (0 = leave torch's setting); threshold_px, confidence: MAGSAC++'s, for the
-    ``nullspace+magsac`` head.
+    ``nullspace+magsac`` head; refine_kernel_px: the ``nullspace`` head's refinement kernel scale
+    in pixels (0 = the eight-point pose as it is).
     """
 
     name = "network"
 
     def __init__(self, model: str = "", graph_cfg=None, device: str = "cpu", num_threads: int = 0,
-                 threshold_px: float = 1.0, confidence: float = 0.999):
+                 threshold_px: float = 1.0, confidence: float = 0.999,
+                 refine_kernel_px: float = 0.5):
         import torch
 
         from epigraph_vo.network.checkpoint import load_network
@@ -100,6 +104,7 @@ class NetworkSolver(RelativePoseSolver):
         self.model, ckpt = load_network(path, device)
         self.device, self.model_name = device, f"{Path(path).stem}/{self.head}"
         self.graph_cfg = graph_cfg if graph_cfg is not None else _trained_graph(ckpt, path)
+        self.refine_kernel_px = float(refine_kernel_px) if self.head == "nullspace" else 0.0
         self.finisher = None
         if self.head == FINISHED:
             from epigraph_vo.solvers.classical import MagsacSolver
@@ -142,8 +147,26 @@ class NetworkSolver(RelativePoseSolver):
         pose = head_poses(out, graph.data, "regression" if self.head == "regression"
                           else "nullspace")[0]
         timing["pose"] = _ms_since(tic)
+        if self.refine_kernel_px > 0:
+            tic = time.perf_counter()
+            pose = self._refine(pose, out, graph, K0, K1)
+            timing["refine"] = _ms_since(tic)
         estimate = self._estimate(pose, graph, len(matches), timing)
         return self._finish(estimate, matches, K0, K1) if self.finisher else estimate
+
+    def _refine(self, pose, out, graph, K0, K1):
+        """The nullspace pose refined on the Sampson error weighted by the network, started from
+        it and from the regression head's pose (the lower cost wins)."""
+        from epigraph_vo.geometry.refine import refine_relative_pose
+        from epigraph_vo.network.pose import head_poses
+
+        regressed = head_poses(out, graph.data, "regression")[0]
+        x = graph.data.x.detach().double().cpu().numpy()
+        weights = out["weights"].detach().double().cpu().numpy()
+        focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
+        R, t = refine_relative_pose([(pose.R, pose.t), (regressed.R, regressed.t)], x[:, 0:3],
+                                    x[:, 3:6], weights, self.refine_kernel_px / focal)
+        return pose._replace(R=R, t=t)
 
     @staticmethod
     def _estimate(pose, graph, n: int, timing: dict) -> PoseEstimate:
@@ -198,4 +221,5 @@ def make_network_solver(cfg) -> NetworkSolver:
     return NetworkSolver(model=cfg.solver.model, device=cfg.matcher.device,
                          num_threads=cfg.solver.torch_threads,
                          threshold_px=cfg.solver.ransac_threshold_px,
-                         confidence=cfg.solver.ransac_confidence)
+                         confidence=cfg.solver.ransac_confidence,
+                         refine_kernel_px=cfg.solver.refine_kernel_px)

@@ -197,6 +197,17 @@ def _resume_state(out: Path, model, optimizer) -> tuple[int, float]:
     return int(ckpt["epoch"]), float(ckpt["best_val_loss"])
 
 
+def _init_weights(model, path: str) -> None:
+    """Start from the weights of checkpoint ``path`` (fine-tuning); the network must match."""
+    ckpt = read_checkpoint(path)
+    try:
+        model.load_state_dict(ckpt["state_dict"], strict=True)
+    except RuntimeError:
+        raise TrainError(f"{path}: init weights are a {ckpt['architecture']}/{ckpt['head']} "
+                         f"network of other settings than this run's network section") from None
+    log.info("starting from the weights of %s (epoch %s)", path, ckpt.get("epoch"))
+
+
 # ---------------------------------------------------------------------------------------------
 # The loop
 
@@ -226,6 +237,8 @@ def _run(cfg, out: Path, resume: bool, ctx: Context) -> dict:
     train_loader, val_loader, description = make_loaders(cfg, ctx)
     model = build_network(cfg.network).to(ctx.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    if cfg.init and not resume:
+        _init_weights(model, cfg.init)
     start, best = _resume_state(out, model, optimizer) if resume else (0, math.inf)
     net = _wrap_ddp(model, ctx)
     loss_fn = make_loss(cfg)
