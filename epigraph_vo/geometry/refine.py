@@ -24,6 +24,7 @@ from epigraph_vo.geometry.se3 import skew
 GNC_MIN_FACTOR = 8.0  # the annealing starts at >= 8 x the final kernel scale ...
 GNC_MAX_STAGES = 8  # ... halving it at each stage, at most this many stages
 MIN_MATCHES = 5  # the minimal problem: fewer weighted matches leave the pose as it is
+STEP_TOLERANCE = 1e-4  # a stage ends at a step shorter than this (radians, and on the sphere)
 _GENERATORS = np.stack([skew(e) for e in np.eye(3)])  # [3, 3, 3]: d/dw_k of exp([w]x) at 0
 
 
@@ -123,7 +124,7 @@ def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
             e_new = _terms(skew(t_new) @ R_new, x1, x2)[0]
             new = _cost(e_new, w, s2)
             if new < current:
-                converged = current - new < 1e-6 * current
+                converged = np.linalg.norm(delta) < STEP_TOLERANCE
                 R, t, e, current = R_new, t_new, e_new, new
                 damping, improved = max(damping / 10, 1e-9), True
                 break
