@@ -24,6 +24,8 @@ from epigraph_vo.geometry.se3 import skew
 GNC_MIN_FACTOR = 8.0  # the annealing starts at >= 8 x the final kernel scale ...
 GNC_MAX_STAGES = 8  # ... halving it at each stage, at most this many stages
 MIN_MATCHES = 5  # the minimal problem: fewer weighted matches leave the pose as it is
+FINAL_STAGE_FACTOR = 4  # the last stage, on every match, may take this many times the steps
+COARSE_MATCHES = 512  # the annealing stages before the last use this many matches at most
 STEP_TOLERANCE = 1e-4  # a stage ends at a step shorter than this (radians, and on the sphere)
 _GENERATORS = np.stack([skew(e) for e in np.eye(3)])  # [3, 3, 3]: d/dw_k of exp([w]x) at 0
 
@@ -41,34 +43,41 @@ def _columns(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(x[:, 0] / x[:, 2]), np.ascontiguousarray(x[:, 1] / x[:, 2])
 
 
-def _apply(M, u, v):
-    """``M [u, v, 1]^T`` as three ``[N]`` rows."""
-    return [M[i, 0] * u + M[i, 1] * v + M[i, 2] for i in range(3)]
+def _apply(M, u, v, rows: int = 3):
+    """The first ``rows`` rows of ``M [u, v, 1]^T``, each ``[N]``."""
+    return [M[i, 0] * u + M[i, 1] * v + M[i, 2] for i in range(rows)]
 
 
 def _terms(E, p1, p2):
-    """``(e, num, den, Ex1, Etx2)`` of the Sampson error (the last two as lists of rows)."""
+    """``(e, num, den, Ex1, Etx2)`` of the Sampson error (the last two as lists of rows; the
+    third row of ``E^T x2`` is not needed)."""
     Ex1 = _apply(E, *p1)
-    Etx2 = _apply(E.T, *p2)
+    Etx2 = _apply(E.T, *p2, rows=2)
     num = p2[0] * Ex1[0] + p2[1] * Ex1[1] + Ex1[2]
     den = np.maximum(Ex1[0] ** 2 + Ex1[1] ** 2 + Etx2[0] ** 2 + Etx2[1] ** 2, 1e-300)
     return num / np.sqrt(den), num, den, Ex1, Etx2
 
 
 def _jacobian(E: np.ndarray, D: np.ndarray, p1, p2) -> np.ndarray:
-    """``de/dp [N, P]`` of the Sampson errors, given ``D = dE/dp [9, P]`` (row-major ``E``)."""
+    """``de/dp [N, P]`` of the Sampson errors, given ``D = dE/dp [9, P]`` (row-major ``E``).
+
+    With ``e = num / sqrt(den)``: ``d num / dE_ij = x2_i x1_j`` and ``d den / dE_ij =
+    2 [i < 2] (E x1)_i x1_j + 2 [j < 2] x2_i (E^T x2)_j``, so ``de/dE_ij = A_i x1_j - x2_i d_j``
+    with ``A_i = x2_i / sqrt(den) - c (E x1)_i [i < 2]``, ``d_j = c (E^T x2)_j [j < 2]`` and
+    ``c = num / den^1.5``; then one ``[N, 9] @ [9, P]`` product.
+    """
     _, num, den, Ex1, Etx2 = _terms(E, p1, p2)
     root = np.sqrt(den)
-    c = 0.5 * num / (den * root)
-    cols = []
-    for k in range(D.shape[1]):
-        Dk = D[:, k].reshape(3, 3)
-        Dx1 = _apply(Dk, *p1)
-        Dtx2 = _apply(Dk.T, *p2)
-        dnum = p2[0] * Dx1[0] + p2[1] * Dx1[1] + Dx1[2]
-        dden = 2.0 * (Ex1[0] * Dx1[0] + Ex1[1] * Dx1[1] + Etx2[0] * Dtx2[0] + Etx2[1] * Dtx2[1])
-        cols.append(dnum / root - c * dden)
-    return np.stack(cols, axis=1)
+    c = num / (den * root)
+    x1 = (p1[0], p1[1], 1.0)
+    x2 = (p2[0], p2[1], 1.0)
+    A = (x2[0] / root - c * Ex1[0], x2[1] / root - c * Ex1[1], 1.0 / root)
+    d = (c * Etx2[0], c * Etx2[1])
+    G = np.empty((len(num), 9))
+    for i in range(3):
+        for j in range(3):
+            G[:, 3 * i + j] = A[i] * x1[j] - x2[i] * d[j] if j < 2 else A[i]
+    return G @ D
 
 
 def _tangent_basis(t: np.ndarray) -> np.ndarray:
@@ -97,10 +106,10 @@ def _cost(e: np.ndarray, w: np.ndarray, s2: float) -> float:
     return float(np.sum(w * s2 * e2 / (s2 + e2)))
 
 
-def _weighted_median(values: np.ndarray, w: np.ndarray) -> float:
+def _weighted_quantile(values: np.ndarray, w: np.ndarray, q: float) -> float:
     order = np.argsort(values)
     cum = np.cumsum(w[order])
-    return float(values[order][np.searchsorted(cum, 0.5 * cum[-1])])
+    return float(values[order][min(np.searchsorted(cum, q * cum[-1]), len(values) - 1)])
 
 
 def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
@@ -136,17 +145,19 @@ def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
 
 def refine_relative_pose(starts: Sequence[tuple[np.ndarray, np.ndarray]], x1: np.ndarray,
                          x2: np.ndarray, weights: np.ndarray, scale: float,
-                         iterations: int = 10, min_weight: float = 0.05):
+                         iterations: int = 5, min_weight: float = 0.05):
     """Minimize ``sum_i w_i rho_s(e_i)`` over ``(R, t)``, ``e_i`` the Sampson error of match ``i``.
 
     starts: one or more ``(R [3, 3], t [3])`` starting poses (``X_2 = R X_1 + t``); each is
     refined at the first kernel scale and the one of lowest cost goes on through the schedule.
     The first scale is twice the weighted median residual of the best start, and at least
     ``8 scale``: a start that is degrees off leaves the inliers pixels away, and a kernel that
-    narrow from the outset would treat them as outliers.
+    narrow from the outset would treat them as outliers. The stages before the last run on an
+    evenly strided subset of at most ``COARSE_MATCHES`` matches: they only find the basin.
     x1, x2 ``[N, 3]``: normalized homogeneous points. weights ``[N]`` >= 0: matches below
     ``min_weight`` are left out. scale: the final kernel scale in normalized units (pixels over
-    the focal length). iterations: LM steps per kernel scale.
+    the focal length). iterations: LM steps per kernel scale (the last stage may take
+    ``FINAL_STAGE_FACTOR`` times as many: it decides the accuracy).
     Returns ``(R, t)`` with ``|t| = 1``; the first start where fewer than five matches weigh.
     """
     w = np.asarray(weights, float)
@@ -155,13 +166,16 @@ def refine_relative_pose(starts: Sequence[tuple[np.ndarray, np.ndarray]], x1: np
     starts = [(np.asarray(R, float), np.asarray(t, float) / np.linalg.norm(t)) for R, t in starts]
     if len(w) < MIN_MATCHES:
         return starts[0]
-    residuals = [np.abs(_terms(skew(t) @ R, x1, x2)[0]) for R, t in starts]
-    spread = min(_weighted_median(r, w) for r in residuals)
-    stages = int(np.clip(np.ceil(np.log2(max(2.0 * spread / scale, GNC_MIN_FACTOR))), 0,
+    sub = np.linspace(0, len(w) - 1, min(len(w), COARSE_MATCHES)).astype(int)
+    c1, c2, cw = (x1[0][sub], x1[1][sub]), (x2[0][sub], x2[1][sub]), w[sub]
+    residuals = [np.abs(_terms(skew(t) @ R, c1, c2)[0]) for R, t in starts]
+    spread = min(_weighted_quantile(r, cw, 0.5) for r in residuals)
+    stages = int(np.clip(np.ceil(np.log2(max(2.0 * spread / scale, GNC_MIN_FACTOR))), 1,
                          GNC_MAX_STAGES - 1))
     s2 = [(float(scale) * 2.0 ** k) ** 2 for k in range(stages, -1, -1)]
-    runs = [_levenberg_marquardt(R, t, x1, x2, w, s2[0], iterations) for R, t in starts]
+    runs = [_levenberg_marquardt(R, t, c1, c2, cw, s2[0], iterations) for R, t in starts]
     R, t, _ = min(runs, key=lambda run: run[2])
-    for s2_k in s2[1:]:
-        R, t, _ = _levenberg_marquardt(R, t, x1, x2, w, s2_k, iterations)
+    for s2_k in s2[1:-1]:
+        R, t, _ = _levenberg_marquardt(R, t, c1, c2, cw, s2_k, iterations)
+    R, t, _ = _levenberg_marquardt(R, t, x1, x2, w, s2[-1], FINAL_STAGE_FACTOR * iterations)
     return R, t
