@@ -59,7 +59,7 @@ step bench_matching_upscale2 "$PY" benchmarks/bench_matching.py --upscale 2
 
 # -- network against RANSAC and MAGSAC++ (issue: network) --------------------------------------
 step bench_network env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_network.py --pairs 20 --batch 16 --threads 1
-step bench_pairs "$EVO" bench-pairs --pairs 50 --json
+step bench_pairs env OMP_NUM_THREADS=1 "$EVO" bench-pairs --pairs 40 --json
 step eval_validation "$PY" benchmarks/eval_validation.py --pairs 300
 step bench_simulator env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_simulator.py
 if [ -d "$SCANNET" ]; then

@@ -32,7 +32,7 @@ from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
 log = logging.getLogger(__name__)
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
-DEFAULT_MODEL = "crossgraph/nullspace+magsac"  # lowest validation error (MODEL_CARD.md)
+DEFAULT_MODEL = "gcn3gat/nullspace+magsac"  # lowest error at 70 % outliers and on validation (MODEL_CARD.md)
 HEAD_NAMES = ("regression", "nullspace", "nullspace+magsac")
 FINISHED = "nullspace+magsac"
 
