@@ -110,3 +110,41 @@ def test_the_refinement_lifts_the_nullspace_head_past_its_eight_point_solve():
             errors.append(max(float(dre_deg(p.R, est.R)), float(dte_deg(p.t, est.t))))
         medians[kernel] = float(np.median(errors))
     assert medians[0.5] < 0.5 < medians[0.0], medians
+
+
+def test_the_network_weights_veto_a_wrong_magsac_consensus(tmp_path):
+    """nullspace+magsac: where the kept matches hold a larger coherent wrong motion (repeated
+    structure), MAGSAC++ picks it; the network's weights (high on the true matches) explain
+    that pose far worse than the network's own, so the network's pose stands."""
+    from epigraph_vo.geometry import invert, make_pose, so3_exp
+    from epigraph_vo.geometry.refine import robust_cost
+    from epigraph_vo.solvers.base import PoseEstimate
+
+    rng = np.random.default_rng(4)
+    K = np.array([[370.0, 0, 320], [0, 370.0, 96], [0, 0, 1]])
+
+    def project(T_rel, n):
+        X1 = np.column_stack([rng.uniform(-10, 10, n), rng.uniform(-2, 1.5, n), rng.uniform(5, 40, n)])
+        T = invert(T_rel)
+        X2 = X1 @ T[:3, :3].T + T[:3, 3]
+        p1, p2 = X1 @ K.T, X2 @ K.T
+        return p1[:, :2] / p1[:, 2:], p2[:, :2] / p2[:, 2:] + rng.normal(size=(n, 2)) * 0.3
+
+    true_T = make_pose(so3_exp([0.0, 0.02, 0.0]), np.array([0.0, 0.0, 1.0]))
+    wrong_T = make_pose(so3_exp([0.0, -0.15, 0.0]), np.array([0.8, 0.0, 0.6]))
+    a0, a1 = project(true_T, 80)
+    b0, b1 = project(wrong_T, 160)
+    matches = Matches(np.vstack([a0, b0]), np.vstack([a1, b1]), np.ones(240))
+    weights = np.concatenate([np.ones(80), np.full(160, 0.02)])
+    from epigraph_vo.geometry import normalize_points
+    x1, x2 = normalize_points(matches.kpts0, K), normalize_points(matches.kpts1, K)
+    cost = lambda R, t: robust_cost(R, t, x1, x2, weights, 0.5 / 370.0)  # noqa: E731
+    T = invert(true_T)
+    network_pose = PoseEstimate(R=T[:3, :3], t=T[:3, 3] / np.linalg.norm(T[:3, 3]),
+                                inliers=np.ones(240, dtype=bool), scale=1.0)
+    solver = NetworkSolver(model=f"{untrained(tmp_path)}/nullspace+magsac")
+    unchecked = solver._finish(PoseEstimate(**vars(network_pose)), matches, K, K)
+    checked = solver._finish(PoseEstimate(**vars(network_pose)), matches, K, K, cost)
+    assert not np.allclose(unchecked.R, network_pose.R, atol=1e-3)  # MAGSAC++ took the 160
+    assert "vetoed" in checked.message
+    np.testing.assert_allclose(checked.R, network_pose.R)

@@ -143,6 +143,15 @@ def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
     return R, t, current
 
 
+def robust_cost(R: np.ndarray, t: np.ndarray, x1: np.ndarray, x2: np.ndarray,
+                weights: np.ndarray, scale: float) -> float:
+    """``sum_i w_i rho_s(e_i)`` of one pose: the cost :func:`refine_relative_pose` minimizes at
+    its final kernel scale (``scale`` in normalized units), over every match."""
+    t = np.asarray(t, float) / np.linalg.norm(t)
+    e = _terms(skew(t) @ np.asarray(R, float), _columns(x1), _columns(x2))[0]
+    return _cost(e, np.asarray(weights, float), float(scale) ** 2)
+
+
 def refine_relative_pose(starts: Sequence[tuple[np.ndarray, np.ndarray]], x1: np.ndarray,
                          x2: np.ndarray, weights: np.ndarray, scale: float,
                          iterations: int = 5, min_weight: float = 0.05):

@@ -13,7 +13,9 @@ so it offers three names:
   weighted robust Sampson refinement on the essential manifold from that pose and the
   regression head's (:func:`epigraph_vo.geometry.refine.refine_relative_pose`, timed ``refine``);
 - ``.../nullspace+magsac``: the nodes that head keeps (weight > 0.5), finished by OpenCV's
-  MAGSAC++ (as Yi et al. 2018 report "ours + RANSAC"): the network prunes, MAGSAC++ is precise.
+  MAGSAC++ (as Yi et al. 2018 report "ours + RANSAC"): the network prunes, MAGSAC++ is precise;
+  the refined nullspace pose stands where MAGSAC++ fails or where its pose costs
+  :data:`VETO_RATIO` times more under the network's weights (a wrong consensus).
 
 The magnitude of ``t`` always comes from the regression head. A ``.pt`` path also names a model.
 """
@@ -35,6 +37,7 @@ MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 DEFAULT_MODEL = "gcn3gat/nullspace+magsac"  # lowest error at 70 % outliers and on validation (MODEL_CARD.md)
 HEAD_NAMES = ("regression", "nullspace", "nullspace+magsac")
 FINISHED = "nullspace+magsac"
+VETO_RATIO = 2.0  # nullspace+magsac: MAGSAC++'s pose is dropped at this many times the weighted cost
 
 
 class NetworkSolverError(EpigraphError):
@@ -104,7 +107,7 @@ class NetworkSolver(RelativePoseSolver):
         self.model, ckpt = load_network(path, device)
         self.device, self.model_name = device, f"{Path(path).stem}/{self.head}"
         self.graph_cfg = graph_cfg if graph_cfg is not None else _trained_graph(ckpt, path)
-        self.refine_kernel_px = float(refine_kernel_px) if self.head == "nullspace" else 0.0
+        self.refine_kernel_px = float(refine_kernel_px) if self.head != "regression" else 0.0
         self.finisher = None
         if self.head == FINISHED:
             from epigraph_vo.solvers.classical import MagsacSolver
@@ -147,26 +150,30 @@ class NetworkSolver(RelativePoseSolver):
         pose = head_poses(out, graph.data, "regression" if self.head == "regression"
                           else "nullspace")[0]
         timing["pose"] = _ms_since(tic)
+        cost = None
         if self.refine_kernel_px > 0:
             tic = time.perf_counter()
-            pose = self._refine(pose, out, graph, K0, K1)
+            pose, cost = self._refine(pose, out, graph, K0, K1)
             timing["refine"] = _ms_since(tic)
         estimate = self._estimate(pose, graph, len(matches), timing)
-        return self._finish(estimate, matches, K0, K1) if self.finisher else estimate
+        return self._finish(estimate, matches, K0, K1, cost) if self.finisher else estimate
 
     def _refine(self, pose, out, graph, K0, K1):
         """The nullspace pose refined on the Sampson error weighted by the network, started from
-        it and from the regression head's pose (the lower cost wins)."""
-        from epigraph_vo.geometry.refine import refine_relative_pose
+        it and from the regression head's pose (the lower cost wins); and the weighted cost of a
+        pose, ``cost(R, t)``, on the same nodes and weights."""
+        from epigraph_vo.geometry.refine import refine_relative_pose, robust_cost
         from epigraph_vo.network.pose import head_poses
 
         regressed = head_poses(out, graph.data, "regression")[0]
         x = graph.data.x.detach().double().cpu().numpy()
+        x1, x2 = x[:, 0:3], x[:, 3:6]
         weights = out["weights"].detach().double().cpu().numpy()
         focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
-        R, t = refine_relative_pose([(pose.R, pose.t), (regressed.R, regressed.t)], x[:, 0:3],
-                                    x[:, 3:6], weights, self.refine_kernel_px / focal)
-        return pose._replace(R=R, t=t)
+        scale = self.refine_kernel_px / focal
+        R, t = refine_relative_pose([(pose.R, pose.t), (regressed.R, regressed.t)], x1, x2,
+                                    weights, scale)
+        return pose._replace(R=R, t=t), lambda R, t: robust_cost(R, t, x1, x2, weights, scale)
 
     @staticmethod
     def _estimate(pose, graph, n: int, timing: dict) -> PoseEstimate:
@@ -178,8 +185,10 @@ class NetworkSolver(RelativePoseSolver):
         return PoseEstimate(R=pose.R, t=pose.t, inliers=inliers, scale=pose.scale,
                             n_nodes=graph.n_nodes, timing_ms=timing, message=message)
 
-    def _finish(self, estimate: PoseEstimate, matches, K0, K1) -> PoseEstimate:
-        """MAGSAC++ on the matches the nullspace head keeps; its pose where it finds one."""
+    def _finish(self, estimate: PoseEstimate, matches, K0, K1, cost=None) -> PoseEstimate:
+        """MAGSAC++ on the matches the nullspace head keeps; its pose where it finds one, unless
+        it explains the network's weighted matches :data:`VETO_RATIO` times worse than the
+        refined nullspace pose (``cost``; MAGSAC++ settled on a wrong consensus)."""
         if not estimate.ok:
             return estimate
         keep = np.flatnonzero(estimate.inliers)
@@ -187,6 +196,9 @@ class NetworkSolver(RelativePoseSolver):
         estimate.timing_ms["magsac"] = done.timing_ms.get("solver", 0.0)
         if not done.ok:  # too few kept matches for MAGSAC++: the network's own pose stands
             estimate.message = f"kept the nullspace pose ({done.message})"
+            return estimate
+        if cost is not None and cost(done.R, done.t) > VETO_RATIO * cost(estimate.R, estimate.t):
+            estimate.message = "kept the nullspace pose (MAGSAC++ vetoed by the network weights)"
             return estimate
         inliers = np.zeros(len(matches), dtype=bool)
         inliers[keep[done.inliers]] = True
