@@ -115,9 +115,11 @@ def test_the_refinement_lifts_the_nullspace_head_past_its_eight_point_solve():
 def test_the_network_weights_veto_a_wrong_magsac_consensus(tmp_path):
     """nullspace+magsac: where the kept matches hold a larger coherent wrong motion (repeated
     structure), MAGSAC++ picks it; the network's weights (high on the true matches) explain
-    that pose far worse than the network's own, so the network's pose stands."""
+    that pose far worse than the network's own, so the network's refined pose stands."""
+    from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
+    from epigraph_vo.network.pose import HeadPose
     from epigraph_vo.geometry import invert, make_pose, so3_exp
-    from epigraph_vo.geometry.refine import robust_cost
+    from epigraph_vo.network.solver import WeightedProblem
     from epigraph_vo.solvers.base import PoseEstimate
 
     rng = np.random.default_rng(4)
@@ -138,13 +140,15 @@ def test_the_network_weights_veto_a_wrong_magsac_consensus(tmp_path):
     weights = np.concatenate([np.ones(80), np.full(160, 0.02)])
     from epigraph_vo.geometry import normalize_points
     x1, x2 = normalize_points(matches.kpts0, K), normalize_points(matches.kpts1, K)
-    cost = lambda R, t: robust_cost(R, t, x1, x2, weights, 0.5 / 370.0)  # noqa: E731
     T = invert(true_T)
-    network_pose = PoseEstimate(R=T[:3, :3], t=T[:3, 3] / np.linalg.norm(T[:3, 3]),
-                                inliers=np.ones(240, dtype=bool), scale=1.0)
+    R, t = T[:3, :3], T[:3, 3] / np.linalg.norm(T[:3, 3])
+    network_pose = PoseEstimate(R=R, t=t, inliers=np.ones(240, dtype=bool), scale=1.0)
+    head_pose = HeadPose(R, t, 1.0, np.ones(240, dtype=bool))
+    problem = WeightedProblem(head_pose, [(R, t)], x1, x2, weights, 0.5 / 370.0)
     solver = NetworkSolver(model=f"{untrained(tmp_path)}/nullspace+magsac")
     unchecked = solver._finish(PoseEstimate(**vars(network_pose)), matches, K, K)
-    checked = solver._finish(PoseEstimate(**vars(network_pose)), matches, K, K, cost)
-    assert not np.allclose(unchecked.R, network_pose.R, atol=1e-3)  # MAGSAC++ took the 160
-    assert "vetoed" in checked.message
-    np.testing.assert_allclose(checked.R, network_pose.R)
+    checked = solver._finish(PoseEstimate(**vars(network_pose)), matches, K, K, problem)
+    error = lambda est: max(float(dre_deg(R, est.R)), float(dte_deg(t, est.t)))  # noqa: E731
+    assert error(unchecked) > 10.0  # MAGSAC++ took the 160
+    assert "vetoed" in checked.message and "refine" in checked.timing_ms
+    assert error(checked) < 1.5
