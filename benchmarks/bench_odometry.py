@@ -4,6 +4,7 @@
   python benchmarks/bench_odometry.py latency  [--frames 200]   # per-stage latency, sift at 640x192
   python benchmarks/bench_odometry.py rss      [--frames 1000]  # vo_node peak RSS over N frames
   python benchmarks/bench_odometry.py ba       [--frames 300]   # replay ATE without and with local BA
+  ... [--set solver.model=gcn3gat/nullspace]                     # config overrides for every replay
 
 Every solver runs on the same frames in the same process, so the network is compared with
 RANSAC and MAGSAC++ under identical load. Prints markdown tables.
@@ -44,12 +45,15 @@ def render(frames: int, seed: int, out: Path) -> Path:
     return out / "sequences" / "00"
 
 
+OVERRIDES: dict = {}  # --set KEY=VALUE, applied to every replay
+
+
 def replay(source: Path, method: str, out: Path, extra: dict | None = None):
     from epigraph_vo import config
     from epigraph_vo.commands.replay import load_sequence
     from epigraph_vo.odometry.pipeline import OdometryPipeline
 
-    cfg = config.from_dict(dict({"solver.method": method}, **(extra or {})))
+    cfg = config.from_dict(dict({"solver.method": method}, **OVERRIDES, **(extra or {})))
     frames, gt = load_sequence(str(source), cfg)
     return OdometryPipeline(frames, cfg, out, gt=gt, progress=False).run()
 
@@ -164,7 +168,11 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--seed", type=int, default=42)
     parser.add_argument("--warmup", type=int, default=100)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="config override for every replay, e.g. solver.model=gcn3gat/nullspace")
     args = parser.parse_args()
+    from epigraph_vo import config
+    OVERRIDES.update(config.parse_overrides(args.overrides))
     args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000, "ba": 300}[args.what]
     import logging
     logging.basicConfig(level=logging.WARNING)
