@@ -4,7 +4,8 @@ import numpy as np
 
 from epigraph_vo.geometry import (eight_point, invert, make_pose, project_to_essential,
                                   recover_relative_pose, sampson_distance, skew, so3_exp)
-from epigraph_vo.geometry.refine import refine_relative_pose, sampson_residuals
+from epigraph_vo.geometry.epipolar import sampson_residuals
+from epigraph_vo.geometry.refine import refine_relative_pose
 from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
 
 FOCAL = 370.0  # KITTI's focal length at 640 px wide

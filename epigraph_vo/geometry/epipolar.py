@@ -28,14 +28,39 @@ def sampson_distance(E: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarra
     """The Sampson distance of each correspondence (the paper's equation), ``[N]``.
 
     ``d = (x2^T E x1)^2 / ((E x1)_1^2 + (E x1)_2^2 + (E^T x2)_1^2 + (E^T x2)_2^2)``, in squared
-    normalized-image units (the paper's tau = 1e-4 refers to this quantity).
+    normalized-image units (the paper's tau = 1e-4 refers to this quantity): the square of
+    :func:`sampson_residuals`.
     """
-    x1, x2 = _homogeneous(x1), _homogeneous(x2)
-    Ex1 = x1 @ E.T
-    Etx2 = x2 @ E
-    num = np.einsum("ij,ij->i", x2, Ex1) ** 2
-    den = Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2
-    return num / np.maximum(den, 1e-300)
+    return sampson_residuals(E, _homogeneous(x1), _homogeneous(x2)) ** 2
+
+
+def sampson_residuals(E: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
+    """Signed Sampson errors ``[N]`` of ``E`` on ``N`` normalized homogeneous correspondences
+    (``[N, 3]``; their squares are :func:`sampson_distance`)."""
+    return sampson_terms(E, uv_columns(x1), uv_columns(x2))[0]
+
+
+def uv_columns(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(u, v)`` columns of homogeneous ``[N, 3]`` points, divided by their last coordinate
+    (vector ops over ``N`` are several times faster than ``[N, 3] @ [3, 3]`` products in numpy)."""
+    x = np.asarray(x, float)
+    return np.ascontiguousarray(x[:, 0] / x[:, 2]), np.ascontiguousarray(x[:, 1] / x[:, 2])
+
+
+def _apply(M, u, v, rows: int = 3):
+    """The first ``rows`` rows of ``M [u, v, 1]^T``, each ``[N]``."""
+    return [M[i, 0] * u + M[i, 1] * v + M[i, 2] for i in range(rows)]
+
+
+def sampson_terms(E: np.ndarray, p1, p2):
+    """The Sampson error's parts on :func:`uv_columns` ``p1``, ``p2``: ``(e, num, den, Ex1,
+    Etx2)`` with ``e = num / sqrt(den)`` signed, ``num = x2^T E x1``, ``den`` its gradient's
+    squared norm, and the rows of ``E x1`` (three) and ``E^T x2`` (the two ``den`` needs)."""
+    Ex1 = _apply(E, *p1)
+    Etx2 = _apply(E.T, *p2, rows=2)
+    num = p2[0] * Ex1[0] + p2[1] * Ex1[1] + Ex1[2]
+    den = np.maximum(Ex1[0] ** 2 + Ex1[1] ** 2 + Etx2[0] ** 2 + Etx2[1] ** 2, 1e-300)
+    return num / np.sqrt(den), num, den, Ex1, Etx2
 
 
 def hartley_normalization(x: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:

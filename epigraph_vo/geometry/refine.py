@@ -5,8 +5,10 @@ car: with a short baseline it trades rotation against translation (the bas-relie
 on clean simulated KITTI pairs of 0.5 m it misses the direction of travel by 8-50 deg. This step
 minimizes the weighted Sampson error instead, over the five degrees of freedom of ``E = [t]x R``
 (``R`` on SO(3), ``t`` on the unit sphere): Levenberg-Marquardt with iteratively re-weighted least
-squares under a Geman-McClure kernel, whose scale is annealed from ``8 s`` down to ``s``
-(graduated non-convexity, Zhou et al. 2016; Yang et al. 2020), from one or more starting poses.
+squares under a Geman-McClure kernel, whose scale is annealed by halving down to ``s`` from the
+spread of the start's residuals, at least ``8 s`` (graduated non-convexity, Zhou et al. 2016;
+Yang et al. 2020), from one or more starting poses. The Sampson terms are those of
+:func:`epigraph_vo.geometry.epipolar.sampson_terms`.
 It is the "local optimization" that MAGSAC++ and LO-RANSAC run on their inliers, here driven by
 per-match weights (the network's) instead of a consensus set.
 
@@ -18,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from epigraph_vo.geometry.epipolar import sampson_terms, uv_columns
 from epigraph_vo.geometry.rotation import so3_exp
 from epigraph_vo.geometry.se3 import skew
 
@@ -30,34 +33,6 @@ STEP_TOLERANCE = 1e-4  # a stage ends at a step shorter than this (radians, and 
 _GENERATORS = np.stack([skew(e) for e in np.eye(3)])  # [3, 3, 3]: d/dw_k of exp([w]x) at 0
 
 
-def sampson_residuals(E: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-    """Signed Sampson errors ``[N]`` of ``E`` on ``N`` normalized homogeneous correspondences
-    (``[N, 3]``, last coordinate 1; their squares are :func:`epigraph_vo.geometry.sampson_distance`)."""
-    return _terms(E, _columns(x1), _columns(x2))[0]
-
-
-def _columns(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(u, v)`` columns of ``[N, 3]`` points with last coordinate 1 (vector ops over ``N`` are
-    several times faster than ``[N, 3] @ [3, 3]`` products in numpy)."""
-    x = np.asarray(x, float)
-    return np.ascontiguousarray(x[:, 0] / x[:, 2]), np.ascontiguousarray(x[:, 1] / x[:, 2])
-
-
-def _apply(M, u, v, rows: int = 3):
-    """The first ``rows`` rows of ``M [u, v, 1]^T``, each ``[N]``."""
-    return [M[i, 0] * u + M[i, 1] * v + M[i, 2] for i in range(rows)]
-
-
-def _terms(E, p1, p2):
-    """``(e, num, den, Ex1, Etx2)`` of the Sampson error (the last two as lists of rows; the
-    third row of ``E^T x2`` is not needed)."""
-    Ex1 = _apply(E, *p1)
-    Etx2 = _apply(E.T, *p2, rows=2)
-    num = p2[0] * Ex1[0] + p2[1] * Ex1[1] + Ex1[2]
-    den = np.maximum(Ex1[0] ** 2 + Ex1[1] ** 2 + Etx2[0] ** 2 + Etx2[1] ** 2, 1e-300)
-    return num / np.sqrt(den), num, den, Ex1, Etx2
-
-
 def _jacobian(E: np.ndarray, D: np.ndarray, p1, p2) -> np.ndarray:
     """``de/dp [N, P]`` of the Sampson errors, given ``D = dE/dp [9, P]`` (row-major ``E``).
 
@@ -66,7 +41,7 @@ def _jacobian(E: np.ndarray, D: np.ndarray, p1, p2) -> np.ndarray:
     with ``A_i = x2_i / sqrt(den) - c (E x1)_i [i < 2]``, ``d_j = c (E^T x2)_j [j < 2]`` and
     ``c = num / den^1.5``; then one ``[N, 9] @ [9, P]`` product.
     """
-    _, num, den, Ex1, Etx2 = _terms(E, p1, p2)
+    _, num, den, Ex1, Etx2 = sampson_terms(E, p1, p2)
     root = np.sqrt(den)
     c = num / (den * root)
     x1 = (p1[0], p1[1], 1.0)
@@ -114,8 +89,8 @@ def _weighted_quantile(values: np.ndarray, w: np.ndarray, q: float) -> float:
 
 def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
     """``(R, t, cost)`` after at most ``iterations`` LM steps at a fixed kernel scale
-    (``x1``, ``x2``: the ``(u, v)`` columns of :func:`_columns`)."""
-    e = _terms(skew(t) @ R, x1, x2)[0]
+    (``x1``, ``x2``: :func:`~epigraph_vo.geometry.epipolar.uv_columns`)."""
+    e = sampson_terms(skew(t) @ R, x1, x2)[0]
     current, damping = _cost(e, w, s2), 1e-3
     for _ in range(iterations):
         basis = _tangent_basis(t)
@@ -130,7 +105,7 @@ def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
             except np.linalg.LinAlgError:
                 break
             R_new, t_new = _retract(R, t, basis, delta)
-            e_new = _terms(skew(t_new) @ R_new, x1, x2)[0]
+            e_new = sampson_terms(skew(t_new) @ R_new, x1, x2)[0]
             new = _cost(e_new, w, s2)
             if new < current:
                 converged = np.linalg.norm(delta) < STEP_TOLERANCE
@@ -148,7 +123,7 @@ def robust_cost(R: np.ndarray, t: np.ndarray, x1: np.ndarray, x2: np.ndarray,
     """``sum_i w_i rho_s(e_i)`` of one pose: the cost :func:`refine_relative_pose` minimizes at
     its final kernel scale (``scale`` in normalized units), over every match."""
     t = np.asarray(t, float) / np.linalg.norm(t)
-    e = _terms(skew(t) @ np.asarray(R, float), _columns(x1), _columns(x2))[0]
+    e = sampson_terms(skew(t) @ np.asarray(R, float), uv_columns(x1), uv_columns(x2))[0]
     return _cost(e, np.asarray(weights, float), float(scale) ** 2)
 
 
@@ -171,13 +146,13 @@ def refine_relative_pose(starts: Sequence[tuple[np.ndarray, np.ndarray]], x1: np
     """
     w = np.asarray(weights, float)
     keep = w >= min_weight
-    x1, x2, w = _columns(np.asarray(x1)[keep]), _columns(np.asarray(x2)[keep]), w[keep]
+    x1, x2, w = uv_columns(np.asarray(x1)[keep]), uv_columns(np.asarray(x2)[keep]), w[keep]
     starts = [(np.asarray(R, float), np.asarray(t, float) / np.linalg.norm(t)) for R, t in starts]
     if len(w) < MIN_MATCHES:
         return starts[0]
     sub = np.linspace(0, len(w) - 1, min(len(w), COARSE_MATCHES)).astype(int)
     c1, c2, cw = (x1[0][sub], x1[1][sub]), (x2[0][sub], x2[1][sub]), w[sub]
-    residuals = [np.abs(_terms(skew(t) @ R, c1, c2)[0]) for R, t in starts]
+    residuals = [np.abs(sampson_terms(skew(t) @ R, c1, c2)[0]) for R, t in starts]
     spread = min(_weighted_quantile(r, cw, 0.5) for r in residuals)
     stages = int(np.clip(np.ceil(np.log2(max(2.0 * spread / scale, GNC_MIN_FACTOR))), 1,
                          GNC_MAX_STAGES - 1))
