@@ -299,13 +299,11 @@ def _ablation_solver(spec: SolverSpec, cfg):
     """
     if spec.method != "network" or not spec.variant:
         return None
-    from epigraph_vo.network.solver import NetworkSolver
+    from epigraph_vo.network.solver import make_network_solver
 
-    trained = NetworkSolver(model=spec.model, device=cfg.matcher.device).graph_cfg
-    return NetworkSolver(model=spec.model, graph_cfg=dataclasses.replace(trained, variant=spec.variant),
-                         device=cfg.matcher.device, threshold_px=cfg.solver.ransac_threshold_px,
-                         confidence=cfg.solver.ransac_confidence,
-                         refine_kernel_px=cfg.solver.refine_kernel_px)
+    solver = make_network_solver(cfg)  # as the pipeline builds it: the trained graph settings
+    solver.graph_cfg = dataclasses.replace(solver.graph_cfg, variant=spec.variant)
+    return solver
 
 
 def _json_default(value):
