@@ -50,3 +50,9 @@ def test_colcon_builds_the_ros2_layout(tmp_path):
     for script in ("vo_node", "vo_lifecycle_node", "epigraph-vo"):
         exe = prefix / "lib/epigraph_vo" / script
         assert exe.is_file() and os.access(exe, os.X_OK), f"missing lib/epigraph_vo/{script}"
+    installed = next(prefix.glob("lib/python3*/site-packages/epigraph_vo"), None)
+    assert installed is not None, "the package itself was not installed"
+    shipped = {p.relative_to(ROOT / "epigraph_vo") for p in (ROOT / "epigraph_vo/models").rglob("*.pt")}
+    assert shipped, "no shipped weights found"
+    missing = sorted(str(p) for p in shipped if not (installed / p).is_file())
+    assert not missing, f"weights not installed (setup.py package_data): {missing}"

@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 _warnings = ThrottledWarnings(log)
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
+_SAID: set = set()  # (checkpoint, graph differences) already logged by checked_graph
 DEFAULT_MODEL = "gcn3gat/nullspace"  # the default solver: this head with solver.consensus (MODEL_CARD.md)
 HEAD_NAMES = ("regression", "nullspace")
 
@@ -306,9 +307,10 @@ def checked_graph(graph_cfg, ckpt: dict, path):
             f"graph.extra_features: {str(graph_cfg.extra_features).lower()}): set them as it was trained")
     differ = {k: (trained[k], v) for k, v in dataclasses.asdict(graph_cfg).items()
               if k in trained and trained[k] != v}
-    if differ:
-        log.info("%s: graph settings other than its training's: %s", path,
-                 ", ".join(f"graph.{k}={new!r} (trained {old!r})" for k, (old, new) in differ.items()))
+    line = ", ".join(f"graph.{k}={new!r} (trained {old!r})" for k, (old, new) in differ.items())
+    if differ and (str(path), line) not in _SAID:
+        _SAID.add((str(path), line))  # once per checkpoint and settings, not once per solver built
+        log.info("%s: graph settings other than its training's: %s", path, line)
     return graph_cfg
 
 
