@@ -39,23 +39,33 @@ def save_checkpoint(path: str | os.PathLike, model, network_cfg, **fields) -> No
         torch.save(ckpt, tmp)
 
 
-def read_checkpoint(path: str | os.PathLike) -> dict:
-    """The checkpoint dict at ``path`` (on the CPU), checked for its keys and format version."""
+def load_dict(path: str | os.PathLike, error: type[EpigraphError], required: tuple[str, ...],
+              what: str) -> dict:
+    """The dict saved at ``path`` (on the CPU, weights only), holding every ``required`` key.
+
+    Any failure is one ``error`` naming the file: missing, unreadable, or not ``what``.
+    """
     import pickle
 
     import torch
 
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"{path}: no such checkpoint")
+        raise error(f"{path}: no such checkpoint")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except (RuntimeError, OSError, EOFError, pickle.UnpicklingError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise CheckpointError(f"{path}: not a loadable checkpoint ({first})") from None
-    missing = [k for k in _REQUIRED if not isinstance(ckpt, dict) or k not in ckpt]
+        raise error(f"{path}: not a loadable checkpoint ({first})") from None
+    missing = [k for k in required if not isinstance(ckpt, dict) or k not in ckpt]
     if missing:
-        raise CheckpointError(f"{path}: not an epigraph_vo checkpoint (missing {', '.join(missing)})")
+        raise error(f"{path}: not {what} (missing {', '.join(missing)})")
+    return ckpt
+
+
+def read_checkpoint(path: str | os.PathLike) -> dict:
+    """The checkpoint dict at ``path`` (on the CPU), checked for its keys and format version."""
+    ckpt = load_dict(path, CheckpointError, _REQUIRED, "an epigraph_vo checkpoint")
     if ckpt["format_version"] != FORMAT_VERSION:
         raise CheckpointError(f"{path}: checkpoint format version {ckpt['format_version']}, "
                               f"this epigraph_vo reads version {FORMAT_VERSION}")

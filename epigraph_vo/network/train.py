@@ -9,9 +9,7 @@ Output folder: ``best.pt``, ``last.pt``, ``train_log.csv``, ``train.yaml`` (the 
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import logging
 import math
 import os
@@ -21,20 +19,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from epigraph_vo.errors import EpigraphError
 from epigraph_vo.files import atomic_write_text
 from epigraph_vo.network.checkpoint import read_checkpoint, save_checkpoint
 from epigraph_vo.network.loss import PoseLoss
 from epigraph_vo.network.model import build_network
 from epigraph_vo.network.pose import head_poses
+from epigraph_vo.network.run_folder import TrainError, check_run_folder, read_log, restore, write_log
 
 log = logging.getLogger(__name__)
 SUCCESS_DEG = 5.0  # a pair is a success when max(DRE, DTE) is below this
-RUN_FILES = ("train.yaml", "train_log.csv", "best.pt", "last.pt")  # what a run writes in its folder
-
-
-class TrainError(EpigraphError):
-    """Training settings or an output folder that cannot be used."""
 
 
 @dataclasses.dataclass
@@ -172,32 +165,10 @@ def validate(model, loss_fn, loader, device, heads: tuple[str, ...]) -> dict:
 # Files
 
 
-def _write_log(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, buf.getvalue(), overwrite=True)  # the run's own log, every epoch
-
-
-def _read_log(path: Path) -> list[dict]:
-    if not path.is_file():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def _resume_state(out: Path, model, optimizer) -> tuple[int, float]:
     """Load ``last.pt`` into model and optimizer: ``(next epoch, best validation loss)``."""
     ckpt = read_checkpoint(out / "last.pt")
-    try:
-        model.load_state_dict(ckpt["state_dict"], strict=True)
-        optimizer.load_state_dict(ckpt["optimizer"])
-    except (RuntimeError, ValueError, KeyError):
-        raise TrainError(f"{out / 'last.pt'}: --resume with another network than the run's "
-                         f"({ckpt['architecture']}/{ckpt['head']}); use its config") from None
-    torch.set_rng_state(ckpt["rng"])
-    return int(ckpt["epoch"]), float(ckpt["best_val_loss"])
+    return restore(ckpt, out, model, optimizer, "network", f"{ckpt['architecture']}/{ckpt['head']}")
 
 
 def _init_weights(model, path: str) -> None:
@@ -218,7 +189,7 @@ def _init_weights(model, path: str) -> None:
 def train(cfg, out: str | os.PathLike, resume: bool = False, force: bool = False) -> dict:
     """Train per ``cfg`` (:class:`~epigraph_vo.config.TrainConfig`) into folder ``out``.
 
-    An ``out`` holding an earlier run's files (:data:`RUN_FILES`) is continued with ``resume``
+    An ``out`` holding an earlier run's files (:data:`~epigraph_vo.network.run_folder.RUN_FILES`) is continued with ``resume``
     or started over with ``force`` (each file replaced when the new run writes it); other files
     in ``out`` are never touched. Returns the validation metrics of the best epoch (on every rank).
     """
@@ -226,7 +197,7 @@ def train(cfg, out: str | os.PathLike, resume: bool = False, force: bool = False
         from epigraph_vo.regressors.train import train_regressor
         return train_regressor(cfg, out, resume, force)
     out = Path(out)
-    _check_out(out, resume, force)
+    check_run_folder(out, resume, force)
     ctx = setup_context(cfg.device)
     try:
         return _run(cfg, out, resume, ctx)
@@ -250,9 +221,9 @@ def _run(cfg, out: Path, resume: bool, ctx: Context) -> dict:
     net = _wrap_ddp(model, ctx)
     loss_fn = make_loss(cfg)
     heads = ("regression", "nullspace") if cfg.network.head == "nullspace" else ("regression",)
-    rows = _read_log(out / "train_log.csv") if resume else []
+    rows = read_log(out) if resume else []
     if ctx.main:
-        atomic_write_text(out / "train.yaml", render_section(cfg), overwrite=True)  # _check_out
+        atomic_write_text(out / "train.yaml", render_section(cfg), overwrite=True)  # check_run_folder
         log.info("training %s/%s on %s: %s", cfg.network.architecture, cfg.network.head,
                  ctx.device, description)
     best_metrics: dict = {}
@@ -276,17 +247,6 @@ def _run(cfg, out: Path, resume: bool, ctx: Context) -> dict:
             log.info("epoch %d: %s", epoch + 1,
                      ", ".join(f"{k} {v:.4g}" for k, v in row.items() if k != "epoch"))
     return best_metrics or _best_from_log(rows)
-
-
-def _check_out(out: Path, resume: bool, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise TrainError(f"{out}: is a file; the training output is a folder")
-    if resume and not (out / "last.pt").is_file():
-        raise TrainError(f"{out}: --resume needs {out / 'last.pt'} from an earlier run")
-    taken = [name for name in RUN_FILES if (out / name).exists()]
-    if taken and not (resume or force):
-        raise TrainError(f"{out}: holds an earlier run ({', '.join(taken)}); use --resume, "
-                         "--force to start over, or another --out")
 
 
 def _wrap_ddp(model, ctx: Context):
@@ -322,7 +282,7 @@ def _save_epoch(out, model, cfg, description, row, rows, epoch, best, optimizer,
     save_checkpoint(out / "last.pt", model, cfg.network, train=plain, data=description,
                     metrics=metrics, epoch=epoch + 1, optimizer=optimizer.state_dict(),
                     best_val_loss=float(best), rng=torch.get_rng_state())
-    _write_log(out / "train_log.csv", rows)
+    write_log(out, rows)
 
 
 def _best_from_log(rows: list[dict]) -> dict:

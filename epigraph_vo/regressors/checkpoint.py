@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from pathlib import Path
 
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.files import atomic_path
+from epigraph_vo.network.checkpoint import load_dict
 
 FORMAT_VERSION = 1
 FAMILY = "regressor"
@@ -36,22 +36,9 @@ def save_regressor(path: str | os.PathLike, model, regressor_cfg, **fields) -> N
 
 def read_regressor(path: str | os.PathLike) -> dict:
     """The checkpoint dict at ``path`` (on the CPU), checked for its keys and version."""
-    import pickle
-
-    import torch
-
-    path = Path(path)
-    if not path.is_file():
-        raise RegressorCheckpointError(f"{path}: no such checkpoint")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, OSError, EOFError, pickle.UnpicklingError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RegressorCheckpointError(f"{path}: not a loadable checkpoint ({first})") from None
-    missing = [k for k in _REQUIRED if not isinstance(ckpt, dict) or k not in ckpt]
-    if missing or ckpt.get("family") != FAMILY:
-        raise RegressorCheckpointError(f"{path}: not a regressor checkpoint "
-                                       f"(missing {', '.join(missing) or 'family: regressor'})")
+    ckpt = load_dict(path, RegressorCheckpointError, _REQUIRED, "a regressor checkpoint")
+    if ckpt["family"] != FAMILY:
+        raise RegressorCheckpointError(f"{path}: not a regressor checkpoint (family {ckpt['family']!r})")
     if ckpt["format_version"] != FORMAT_VERSION:
         raise RegressorCheckpointError(f"{path}: format version {ckpt['format_version']}, this "
                                        f"epigraph_vo reads version {FORMAT_VERSION}")

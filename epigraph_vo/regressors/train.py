@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from epigraph_vo.network.train import SUCCESS_DEG, TrainError, _check_out, _read_log, _write_log, resolve_device
+from epigraph_vo.network.run_folder import TrainError, check_run_folder, read_log, restore, write_log
+from epigraph_vo.network.train import SUCCESS_DEG, resolve_device
 from epigraph_vo.regressors import FLOW_INPUT
 from epigraph_vo.regressors.checkpoint import read_regressor, save_regressor
 from epigraph_vo.regressors.loss import RegressorLoss
@@ -67,7 +68,7 @@ def train_regressor(cfg, out: str | os.PathLike, resume: bool = False, force: bo
     from epigraph_vo.regressors.dataset import training_sets
 
     out = Path(out)
-    _check_out(out, resume, force)
+    check_run_folder(out, resume, force)
     if int(os.environ.get("WORLD_SIZE", "1")) > 1:
         raise TrainError("regressors train in one process (no torchrun)")
     device = resolve_device(cfg.device)
@@ -86,8 +87,8 @@ def train_regressor(cfg, out: str | os.PathLike, resume: bool = False, force: bo
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     start, best = _resume(out, model, optimizer) if resume else (0, math.inf)
     loss_fn = RegressorLoss(r.architecture, r.beta, r.magnitude_weight)
-    rows = _read_log(out / "train_log.csv") if resume else []
-    atomic_write_text(out / "train.yaml", render_section(cfg), overwrite=True)  # _check_out
+    rows = read_log(out) if resume else []
+    atomic_write_text(out / "train.yaml", render_section(cfg), overwrite=True)  # check_run_folder
     log.info("training %s (%d weights): %s", r.architecture,
              sum(p.numel() for p in model.parameters()), description)
     best_row: dict = {}
@@ -110,18 +111,11 @@ def train_regressor(cfg, out: str | os.PathLike, resume: bool = False, force: bo
             save_regressor(out / "best.pt", model, r, **fields)
         save_regressor(out / "last.pt", model, r, **fields, optimizer=optimizer.state_dict(),
                        best_val_loss=float(best), rng=torch.get_rng_state())
-        _write_log(out / "train_log.csv", rows)
+        write_log(out, rows)
         log.info("epoch %d: %s", epoch + 1, ", ".join(f"{k} {v:.4g}" for k, v in row.items() if k != "epoch"))
     return best_row or (min(rows, key=lambda row: float(row["val_loss"])) if rows else {})
 
 
 def _resume(out: Path, model, optimizer) -> tuple[int, float]:
     ckpt = read_regressor(out / "last.pt")
-    try:
-        model.load_state_dict(ckpt["state_dict"], strict=True)
-        optimizer.load_state_dict(ckpt["optimizer"])
-    except (RuntimeError, ValueError, KeyError):
-        raise TrainError(f"{out / 'last.pt'}: --resume with another regressor than the run's "
-                         f"({ckpt['architecture']}); use its config") from None
-    torch.set_rng_state(ckpt["rng"])
-    return int(ckpt["epoch"]), float(ckpt["best_val_loss"])
+    return restore(ckpt, out, model, optimizer, "regressor", ckpt["architecture"])
