@@ -7,7 +7,7 @@ from epigraph_vo.data.simulator import make_simulator
 from epigraph_vo.apps.match_stats import consistent_matches
 from epigraph_vo.apps.report import ba_section
 from epigraph_vo.apps.spacing import StridedFrames, rate_hz_of, sample_pairs
-from epigraph_vo.apps.suite import SolverSpec, profile_ms, runtime_ms, solver_specs
+from epigraph_vo.apps.suite import SolverSpec, ablated_network, profile_ms, runtime_ms, solver_specs
 from epigraph_vo.matching.base import Matches
 
 
@@ -54,6 +54,16 @@ def test_classical_first_then_each_named_model():
     cfg = SuiteConfig(models=["gcn3gat/nullspace"], classical=["magsac"])
     assert [s.label for s in solver_specs(cfg)] == ["magsac", "network:gcn3gat/nullspace"]
     assert SolverSpec("network", "a/b.pt", "soft").slug == "network_a_b_pt_soft_"
+
+
+def test_the_ablation_runs_the_default_solver_not_the_first_row():
+    cfg = SuiteConfig(models=["all"], classical=["magsac"])
+    specs = solver_specs(cfg)
+    assert specs[1].model.startswith("crossgraph/")  # "all" lists the architectures alphabetically
+    assert ablated_network(cfg, specs).model == "gcn3gat/nullspace@poselib"
+    chosen = SuiteConfig(models=["all"], ablation_model="gin_sumpool/nullspace@none")
+    assert ablated_network(chosen, specs).model == "gin_sumpool/nullspace@none"
+    assert ablated_network(cfg, [SolverSpec("magsac")]) is None
 
 
 def test_consistency_under_the_true_E_separates_inliers_from_outliers():

@@ -85,6 +85,21 @@ def model_spec(name: str) -> SolverSpec:
     return SolverSpec("regressor" if is_regressor(name) else "network", name)
 
 
+def ablated_network(cfg: SuiteConfig, specs: list[SolverSpec]) -> SolverSpec | None:
+    """The network of the ablation and the BA profile: suite.ablation_model, else the default
+    solver (``gcn3gat/nullspace`` with the config's consensus, however the row names it), else
+    the first network row; None without one."""
+    networks = [s for s in specs if s.method == "network"]
+    if not networks:
+        return None
+    from epigraph_vo.solvers.network import DEFAULT_MODEL
+
+    consensus = cfg.pipeline.solver.consensus
+    wanted = ([cfg.ablation_model] if cfg.ablation_model
+              else ["", DEFAULT_MODEL, f"{DEFAULT_MODEL}@{consensus}"])
+    return next((s for s in networks if s.model in wanted), networks[0])
+
+
 def solver_specs(cfg: SuiteConfig) -> list[SolverSpec]:
     """The main table's solvers: the classical baselines first, then every network model."""
     specs = [SolverSpec(m) for m in cfg.classical] + [model_spec(m) for m in network_models(cfg.models)]
@@ -165,7 +180,7 @@ class EvaluationSuite:
         return [self._run(spec, s) for s in self.cfg.spacings for spec in specs]
 
     def _ablation(self, specs: list[SolverSpec]) -> dict:
-        network = self._ablated_network(specs)
+        network = ablated_network(self.cfg, specs)
         if network is None:
             return {"skipped": "no network model to ablate (suite.models gave none)"}
         if not self.cfg.ablation_variants:
@@ -177,7 +192,7 @@ class EvaluationSuite:
     def _ba_profile(self, specs: list[SolverSpec]) -> dict:
         if not self.cfg.ba_profile:
             return {"skipped": "suite.ba_profile is false"}
-        spec = self._ablated_network(specs) or specs[0]
+        spec = ablated_network(self.cfg, specs) or specs[0]
         spacing = self.cfg.ablation_spacing
         with_ba = self._run(spec, spacing, ba=True)
         ba_timing = self._ba_timing.get((spec, spacing, True))
@@ -187,16 +202,6 @@ class EvaluationSuite:
         without = self._run(spec, spacing)
         return {"label": spec.label, "spacing_s": spacing, "offset": self._offset(spacing),
                 "profile_ms": profile_ms(ba_timing), "with_ba": with_ba, "without_ba": without}
-
-    def _ablated_network(self, specs: list[SolverSpec]) -> SolverSpec | None:
-        """suite.ablation_model, else the project's default model, else the first network run."""
-        networks = [s for s in specs if s.method == "network"]
-        if not networks:
-            return None
-        from epigraph_vo.solvers.network import DEFAULT_MODEL
-
-        wanted = self.cfg.ablation_model or DEFAULT_MODEL
-        return next((s for s in networks if s.model == wanted), networks[0])
 
     def _match_stats(self) -> dict:
         from epigraph_vo.apps.match_stats import match_statistics
@@ -247,7 +252,7 @@ class EvaluationSuite:
         from tqdm import tqdm
 
         planned = {(s, sp, False) for s in specs for sp in self.cfg.spacings}
-        network = self._ablated_network(specs)
+        network = ablated_network(self.cfg, specs)
         if network is not None:
             planned |= {(SolverSpec("network", network.model, v), self.cfg.ablation_spacing, False)
                         for v in self.cfg.ablation_variants}
