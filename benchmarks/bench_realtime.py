@@ -118,7 +118,7 @@ def rows_for(source: Path, names: list[str], solvers: list[str], common: dict, t
     for i, (name, solver) in enumerate(tqdm(runs, desc=source.name, file=sys.stderr)):
         method = default_solver if solver == "default" else solver
         overrides = {**common, **OPTIONS[name], "solver.method": method}
-        out[(name, method)] = replay(source, overrides, tmp / f"run{i}")
+        out[(name, method)] = replay(source, overrides, tmp / f"{source.parent.parent.name}-run{i}")  # one per sequence
     return out
 
 
