@@ -1,0 +1,95 @@
+"""How much of a trajectory's ATE is the ground-plane scale's chance: solvers x plane seeds.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_ground_scale.py --sequence SEQ \\
+        [--solvers network,magsac,poselib] [--seeds 5]
+
+``odometry.scale_policy: ground_plane`` finds the road in each pair's triangulated inliers with a
+3-point RANSAC (``epigraph_vo/odometry/scale.py``) seeded by the frame number, so one replay is one
+draw of that estimator's chance. This replays the sequence once per solver and plane seed (seed 0
+is the shipped behaviour; seed k > 0 re-seeds every frame's plane RANSAC from its own stream) and
+reports per solver the Sim(3) ATE of each seed, their median, and the spread of the per-step
+scale: the standard deviation of ``log(|t_est| / |t_true|)`` over consecutive frames (steps
+under 5 cm left out), after removing its median (the Sim(3) scale). The relative poses are the
+same in every seed of a solver; only the metres change.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--sequence", required=True, help="KITTI-layout sequence folder with poses")
+    p.add_argument("--solvers", default="network,magsac,poselib", help="solver.method values")
+    p.add_argument("--seeds", type=int, default=5, help="plane seeds per solver (0 .. N-1)")
+    return p.parse_args(argv)
+
+
+def seeded(seed: int):
+    """``ground_height_unit`` with each frame's RANSAC stream re-seeded by ``seed`` (0: as shipped)."""
+    import epigraph_vo.odometry.scale as scale
+
+    shipped = scale.ground_height_unit
+
+    def ground_height_unit(x1, x2, R, t, rng=None, min_points=20):
+        if seed and rng is not None:
+            rng = np.random.default_rng([seed, int(rng.integers(2 ** 31))])
+        return shipped(x1, x2, R, t, rng=rng, min_points=min_points)
+
+    return shipped, ground_height_unit
+
+
+def scale_spread(run: Path, poses: Path) -> float:
+    est = np.loadtxt(run / "trajectory.kitti").reshape(-1, 3, 4)
+    gt = np.loadtxt(poses).reshape(-1, 3, 4)[:len(est)]
+    step_est = np.linalg.norm(np.diff(est[:, :, 3], axis=0), axis=1)
+    step_gt = np.linalg.norm(np.diff(gt[:, :, 3], axis=0), axis=1)
+    ok = (step_gt > 0.05) & (step_est > 0)
+    log_ratio = np.log(step_est[ok] / step_gt[ok])
+    return float(np.std(log_ratio - np.median(log_ratio)))
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.ERROR)
+    import epigraph_vo.odometry.scale as scale
+    from bench_realtime import replay
+
+    seq = Path(args.sequence)
+    poses = seq.parent.parent / "poses" / f"{seq.name}.txt"
+    if not poses.is_file():
+        print(f"bench_ground_scale: {poses}: no ground truth", file=sys.stderr)
+        return 2
+    print("| solver | ATE per seed [m] | median ATE [m] | per-step scale spread (median) |\n|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for solver in [s.strip() for s in args.solvers.split(",")]:
+            ates, spreads = [], []
+            for seed in range(args.seeds):
+                shipped, patched = seeded(seed)
+                scale.ground_height_unit = patched
+                try:
+                    out = Path(tmp) / f"{solver}-{seed}"
+                    result = replay(seq, {"solver.method": solver}, out)
+                finally:
+                    scale.ground_height_unit = shipped
+                ates.append(result["ate"])
+                spreads.append(scale_spread(out, poses))
+            print(f"| {solver} | {' / '.join(f'{a:.3f}' for a in ates)} | {np.median(ates):.3f} | "
+                  f"{np.median(spreads):.3f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
