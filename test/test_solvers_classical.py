@@ -41,6 +41,19 @@ def test_classical_solvers_recover_the_true_pose(sample, method):
                                sample.T_rel[:3, 3] / sample.scale, atol=0.06)
 
 
+@pytest.mark.parametrize("method", ["ransac", "magsac", "poselib"])
+def test_K_sliced_from_a_projection_matrix_gives_the_same_pose(sample, method):
+    """KITTI's calib.txt gives P = K [I | t]; ``P[:, :3]`` is a strided view, which OpenCV read
+    as another matrix (every pair: "no essential matrix") until the solvers copied it."""
+    P0 = np.hstack([sample.K0, np.zeros((3, 1))])
+    P1 = np.hstack([sample.K1, np.zeros((3, 1))])
+    assert not P0[:, :3].flags["C_CONTIGUOUS"]
+    solver = make_solver(Config(), method)
+    viewed = solver.solve(matches_of(sample), P0[:, :3], P1[:, :3])
+    assert viewed.ok, viewed.message
+    assert rotation_angle_deg(viewed.R.T @ sample.R) < 0.5
+
+
 def test_two_cameras_are_normalized_first(sample):
     K1 = sample.K1.copy()
     K1[:2] *= 0.5

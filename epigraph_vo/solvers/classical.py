@@ -56,7 +56,8 @@ class OpenCVEssentialSolver(RelativePoseSolver):
 
     def solve(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
         tic = time.perf_counter()
-        K0, K1 = np.asarray(K0, dtype=float), np.asarray(K1, dtype=float)
+        # contiguous: OpenCV misreads a strided K (KITTI's P[:, :3]) without a word
+        K0, K1 = np.ascontiguousarray(K0, dtype=float), np.ascontiguousarray(K1, dtype=float)
         est = self._tries(matches, K0, K1)
         est.timing_ms["solver"] = (time.perf_counter() - tic) * 1e3
         return est
