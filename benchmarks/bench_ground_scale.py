@@ -1,7 +1,7 @@
 """How much of a trajectory's ATE is the ground-plane scale's chance: solvers x plane seeds.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_ground_scale.py --sequence SEQ \\
-        [--solvers network,magsac,poselib] [--seeds 5]
+        [--solvers network,magsac,poselib] [--seeds 5] [--set KEY=VALUE ...]
 
 ``odometry.scale_policy: ground_plane`` finds the road in each pair's triangulated inliers with a
 3-point RANSAC (``epigraph_vo/odometry/scale.py``) seeded by the frame number, so one replay is one
@@ -30,6 +30,8 @@ def parse_args(argv=None):
     p.add_argument("--sequence", required=True, help="KITTI-layout sequence folder with poses")
     p.add_argument("--solvers", default="network,magsac,poselib", help="solver.method values")
     p.add_argument("--seeds", type=int, default=5, help="plane seeds per solver (0 .. N-1)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="config override for every replay")
     return p.parse_args(argv)
 
 
@@ -62,6 +64,9 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.ERROR)
     import epigraph_vo.odometry.scale as scale
     from bench_realtime import replay
+    from epigraph_vo import config
+
+    common = config.parse_overrides(args.overrides)
 
     seq = Path(args.sequence)
     poses = seq.parent.parent / "poses" / f"{seq.name}.txt"
@@ -77,7 +82,7 @@ def main(argv=None) -> int:
                 scale.ground_height_unit = patched
                 try:
                     out = Path(tmp) / f"{solver}-{seed}"
-                    result = replay(seq, {"solver.method": solver}, out)
+                    result = replay(seq, {**common, "solver.method": solver}, out)
                 finally:
                     scale.ground_height_unit = shipped
                 ates.append(result["ate"])
