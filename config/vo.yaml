@@ -49,7 +49,7 @@
       consensus_min_support: 1.0  # network consensus: a pose is chosen only if it explains this share of the matches the best classical pose explains (1: never fewer; 0: the weights alone decide)
     odometry:  # keyframes, scale and tracking loss
       keyframe_buffer: 10  # keyframes kept (the BA window reads from them)
-      kf_min_parallax_px: 6.0  # new keyframe once the median inlier flow exceeds this (6: every frame at driving speed; a frame that is not one gets its metres from a second road fit on the same keyframe, and the noise of both lands in its step: docs/BENCHMARKS.md)
+      kf_min_parallax_px: 12.0  # new keyframe once the median inlier flow exceeds this (6, a keyframe every frame at driving speed, gave the tuning drive a steadier scale but, with BA on, node steps of up to 3x the true motion: docs/BENCHMARKS.md)
       kf_min_inlier_ratio: 0.5  # ... or once inliers fall below this share of the keyframe's
       kf_max_gap: 5  # ... or after this many frames since the keyframe
       min_matches: 30  # fewer matches than this means tracking is lost for the frame

@@ -214,11 +214,10 @@ class OdometryConfig:
     """Chaining relative poses into a trajectory (epigraph_vo.odometry)."""
 
     keyframe_buffer: int = param(10, "keyframes kept (the BA window reads from them)", ge=1)
-    kf_min_parallax_px: float = param(6.0, "new keyframe once the median inlier flow exceeds this "
-                                      "(6: every frame at driving speed; a frame that is not one "
-                                      "gets its metres from a second road fit on the same "
-                                      "keyframe, and the noise of both lands in its step: "
-                                      "docs/BENCHMARKS.md)", ge=0.0)
+    kf_min_parallax_px: float = param(12.0, "new keyframe once the median inlier flow exceeds this "
+                                      "(6, a keyframe every frame at driving speed, gave the "
+                                      "tuning drive a steadier scale but, with BA on, node steps "
+                                      "of up to 3x the true motion: docs/BENCHMARKS.md)", ge=0.0)
     kf_min_inlier_ratio: float = param(0.5, "... or once inliers fall below this share of the "
                                        "keyframe's", ge=0.0, le=1.0)
     kf_max_gap: int = param(5, "... or after this many frames since the keyframe", ge=1)
