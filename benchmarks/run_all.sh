@@ -17,6 +17,7 @@ PY=${PY:-.venv/bin/python}
 EVO=${EVO:-.venv/bin/epigraph-vo}
 BASE=${1:-out/bench}
 SCANNET=${SCANNET:-/work/shared/data/scannet_pairs}
+KITTI01=${KITTI01:-/work/shared/data/kitti01/sequences/01}
 ONLY=${ONLY:-}  # e.g. ONLY="render eval_sequence": run just these steps
 STAMP=$(date +%Y%m%d-%H%M%S)
 TMP="$BASE/.$STAMP.partial"
@@ -77,6 +78,12 @@ done
 # -- real time at KITTI's size, and the GPU check (issue 15) ---------------------------------------
 # KITTI 01 where the project machines have it (else the rendered drives only)
 step bench_realtime env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_realtime.py
+# the ground plane's chance: each solver with five seeds of the road RANSAC (issue 13)
+if [ -d "$KITTI01" ]; then
+  step bench_ground_scale env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_ground_scale.py --sequence "$KITTI01"
+else
+  skip bench_ground_scale "no $KITTI01: the real KITTI frames live on the project machines only"
+fi
 step bench_odometry_rss_1241 env OMP_NUM_THREADS=1 "$PY" benchmarks/bench_odometry.py rss --size 1241 376
 if "$PY" -c "import torch, sys; sys.exit(not torch.cuda.is_available())" 2>/dev/null; then
   step gpu_check "$PY" benchmarks/gpu_check.py --out "$TMP/gpu_check.json"
