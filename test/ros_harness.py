@@ -2,6 +2,9 @@
 what it publishes."""
 from __future__ import annotations
 
+import contextlib
+import os
+import random
 import time
 
 import numpy as np
@@ -98,3 +101,28 @@ class Peer:
 
     def destroy(self) -> None:
         self.node.destroy_node()
+
+
+@contextlib.contextmanager
+def node_session(log, params, module="epigraph_vo.ros.vo_node", image_qos=None, name="vo_node"):
+    """A node process in a fresh DDS domain and this process's peer on it: ``(proc, peer, env)``.
+
+    On exit the peer is destroyed, rclpy shut down and the node stopped, which must exit 0.
+    """
+    import rclpy
+
+    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
+
+    domain = random.randint(1, 200)
+    env = ros_env(domain)
+    os.environ.update(env)
+    proc = start_vo_node(domain, log, params, module=module)
+    rclpy.init()
+    peer = Peer(image_qos)
+    try:
+        yield proc, peer, env
+    finally:
+        peer.destroy()
+        rclpy.try_shutdown()
+        code = stop(proc)
+    assert code == 0, f"{name} exited with {code}:\n{log.read_text()}"

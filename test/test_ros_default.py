@@ -5,16 +5,13 @@ reads from it: the keyframe topics, /tf, /diagnostics.
 The peer publishes a frame and waits for its odometry before the next (as a camera slower than
 the node would), so the default `latest` policy drops nothing and both runs see the same frames.
 """
-import os
-import random
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
-from ros_harness import Peer
+from ros_harness import node_session
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE_BAG = ROOT / "bags" / "sample_street"
@@ -35,7 +32,6 @@ def tf2_msgs_missing() -> str:
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """The node's messages for the first N_FRAMES of the sample bag, and replay's result folder."""
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from nav_msgs.msg import Odometry
@@ -46,29 +42,20 @@ def run(tmp_path_factory):
 
     tmp = tmp_path_factory.mktemp("default")
     frames = [f for _, f in zip(range(N_FRAMES), BagSequence(SAMPLE_BAG))]
-    domain = random.randint(1, 200)
-    os.environ.update(ros_env(domain))
     log = tmp / "vo_node.log"
-    proc = start_vo_node(domain, log, [])  # the defaults, nothing else
-    rclpy.init()
-    peer = Peer()
-    got = {"kf_image": peer.record(Image, "keyframe/image"), "kf_odom": peer.record(Odometry, "keyframe/odometry"),
-           "kf_rel": peer.record(PoseWithCovarianceStamped, "keyframe/relative_pose"),
-           "diagnostics": peer.record(DiagnosticArray, "/diagnostics")}
-    if not tf2_msgs_missing():
-        from tf2_msgs.msg import TFMessage
-        got["tf"] = peer.record(TFMessage, "/tf")
-    try:
+    with node_session(log, []) as (_, peer, _env):  # the defaults, nothing else
+        got = {"kf_image": peer.record(Image, "keyframe/image"),
+               "kf_odom": peer.record(Odometry, "keyframe/odometry"),
+               "kf_rel": peer.record(PoseWithCovarianceStamped, "keyframe/relative_pose"),
+               "diagnostics": peer.record(DiagnosticArray, "/diagnostics")}
+        if not tf2_msgs_missing():
+            from tf2_msgs.msg import TFMessage
+            got["tf"] = peer.record(TFMessage, "/tf")
         assert peer.wait_for_node(90.0), f"vo_node did not come up:\n{log.read_text()}"
         for i, f in enumerate(frames):
             peer.publish_frame(f.image, f.K, f.stamp)
             assert peer.wait_for(lambda: len(peer.odom) > i, timeout=60.0), log.read_text()
         peer.spin_for(1.5)  # the last keyframe messages, /tf and one more /diagnostics
-    finally:
-        peer.destroy()
-        rclpy.try_shutdown()
-        code = stop(proc)
-    assert code == 0, f"vo_node exited with {code}:\n{log.read_text()}"
     assert cli.main(["replay", str(SAMPLE_BAG), "--out", str(tmp / "replay"), "--max-frames", str(N_FRAMES)]) == 0
     return dict(got, odom=list(peer.odom), log=log, replay=tmp / "replay")
 

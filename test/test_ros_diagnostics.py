@@ -6,14 +6,11 @@ ros.publish_tf: false) do what they say.
 One node serves the module, in order: tracking (OK), black frames (WARN, lost), a 100 Hz burst
 (WARN, dropping), silence (ERROR).
 """
-import os
-import random
 
 import numpy as np
 import pytest
 
-from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
-from ros_harness import Peer
+from ros_harness import node_session
 
 LOST_FRAMES = 3  # ros.diagnostics_lost_frames (N)
 IDLE_S = 2.0  # ros.diagnostics_idle_s (T)
@@ -34,32 +31,22 @@ def sample():
 
 @pytest.fixture(scope="module")
 def node(tmp_path_factory):
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.msg import Odometry
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    domain = random.randint(1, 200)
-    os.environ.update(ros_env(domain))
     log = tmp_path_factory.mktemp("diagnostics") / "vo_node.log"
-    proc = start_vo_node(domain, log, [
-        "ros.processing_policy:=every_frame", f"ros.queue_frames:={QUEUE}", "solver.method:=magsac",
-        f"ros.diagnostics_lost_frames:={LOST_FRAMES}", f"ros.diagnostics_idle_s:={IDLE_S}",
-        "ros.image_qos_reliability:=reliable", "ros.image_qos_depth:=100", "ros.publish_tf:=false",
-        "ba.enabled:=true"])
-    rclpy.init()
+    params = ["ros.processing_policy:=every_frame", f"ros.queue_frames:={QUEUE}", "solver.method:=magsac",
+              f"ros.diagnostics_lost_frames:={LOST_FRAMES}", f"ros.diagnostics_idle_s:={IDLE_S}",
+              "ros.image_qos_reliability:=reliable", "ros.image_qos_depth:=100", "ros.publish_tf:=false",
+              "ba.enabled:=true"]
     # a reliable camera: every image of the burst reaches the node, so its own queue must bound it
-    peer = Peer(QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
-    peer.diagnostics = peer.record(DiagnosticArray, "/diagnostics")
-    peer.keyframes = peer.record(Odometry, "keyframe/odometry")
-    try:
+    camera = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    with node_session(log, params, image_qos=camera) as (proc, peer, _):
+        peer.diagnostics = peer.record(DiagnosticArray, "/diagnostics")
+        peer.keyframes = peer.record(Odometry, "keyframe/odometry")
         assert peer.wait_for_node(60.0), f"vo_node did not come up:\n{log.read_text()}"
         yield proc, peer, log
-    finally:
-        peer.destroy()
-        rclpy.try_shutdown()
-        code = stop(proc)
-        assert code == 0, f"vo_node exited with {code}:\n{log.read_text()}"
 
 
 def publish(peer, frames, rate_hz):

@@ -4,8 +4,6 @@ as a lifecycle manager would, and fed by `epigraph-vo play --clock` with use_sim
 One node serves the module, through its states in order: unconfigured, configure, activate (a
 bag played with /clock), deactivate, activate again, cleanup, shutdown (the process exits 0).
 """
-import os
-import random
 import subprocess
 import sys
 from pathlib import Path
@@ -13,8 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
-from ros_harness import Peer
+from ros_harness import node_session
 
 SAMPLE_BAG = Path(__file__).resolve().parents[1] / "bags" / "sample_street"
 BAG_START_S, BAG_END_S = 1_600_000_000.0, 1_600_000_009.9  # the sample bag's stamps
@@ -22,29 +19,17 @@ BAG_START_S, BAG_END_S = 1_600_000_000.0, 1_600_000_009.9  # the sample bag's st
 
 @pytest.fixture(scope="module")
 def managed(tmp_path_factory):
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from lifecycle_msgs.srv import ChangeState, GetState
 
-    domain = random.randint(1, 200)
-    env = ros_env(domain)
-    os.environ.update(env)
     log = tmp_path_factory.mktemp("lifecycle") / "vo_node.log"
-    proc = start_vo_node(domain, log, ["solver.method:=magsac", "use_sim_time:=true"],
-                         module="epigraph_vo.ros.lifecycle_node")
-    rclpy.init()
-    peer = Peer()
-    peer.diagnostics = peer.record(DiagnosticArray, "/diagnostics")
-    peer.change = peer.node.create_client(ChangeState, "/vo_node/change_state")
-    peer.get = peer.node.create_client(GetState, "/vo_node/get_state")
-    try:
+    with node_session(log, ["solver.method:=magsac", "use_sim_time:=true"],
+                      module="epigraph_vo.ros.lifecycle_node", name="vo_lifecycle_node") as (proc, peer, env):
+        peer.diagnostics = peer.record(DiagnosticArray, "/diagnostics")
+        peer.change = peer.node.create_client(ChangeState, "/vo_node/change_state")
+        peer.get = peer.node.create_client(GetState, "/vo_node/get_state")
         assert peer.change.wait_for_service(timeout_sec=60.0), log.read_text()
         yield proc, peer, log, env
-    finally:
-        peer.destroy()
-        rclpy.try_shutdown()
-        code = stop(proc)
-        assert code == 0, f"vo_lifecycle_node exited with {code}:\n{log.read_text()}"
 
 
 def call(peer, client, request, timeout=60.0):

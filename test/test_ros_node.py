@@ -4,14 +4,11 @@ One node serves the whole module, in the order a robot would meet things: images
 CameraInfo, images in an unsupported encoding, the sample bag's images, a burst of black frames,
 and a reset. The node must survive all of it and keep publishing.
 """
-import os
-import random
 
 import numpy as np
 import pytest
 
-from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
-from ros_harness import Peer
+from ros_harness import Peer, node_session
 
 N_FRAMES = 40
 
@@ -28,24 +25,13 @@ def sample_frames():
 
 @pytest.fixture(scope="module")
 def node_and_peer(tmp_path_factory):
-    import rclpy
-
-    domain = random.randint(1, 200)
-    os.environ.update(ros_env(domain))
     log = tmp_path_factory.mktemp("node") / "vo_node.log"
     # a deep image queue: a loaded CI machine can starve the executor for a second (10 images)
-    proc = start_vo_node(domain, log, ["ros.processing_policy:=every_frame", "ros.queue_frames:=1000",
-                                       "ros.image_qos_depth:=50", "solver.method:=magsac"])
-    rclpy.init()
-    peer = Peer()
-    try:
+    params = ["ros.processing_policy:=every_frame", "ros.queue_frames:=1000", "ros.image_qos_depth:=50",
+              "solver.method:=magsac"]
+    with node_session(log, params) as (proc, peer, _):
         assert peer.wait_for_node(60.0), f"vo_node did not come up:\n{log.read_text()}"
         yield proc, peer, log
-    finally:
-        peer.destroy()
-        rclpy.try_shutdown()
-        code = stop(proc)
-        assert code == 0, f"vo_node exited with {code}:\n{log.read_text()}"
 
 
 def publish(peer, frames, rate_hz=10.0, **kw):
