@@ -10,7 +10,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "epigraph_vo"
 LAYERS = [  # bottom to top
-    ("foundation", ["errors", "files", "config", "worker", "throttle", "__init__"]),
+    ("foundation", ["errors", "files", "config", "worker", "throttle", "timing", "__init__"]),
     ("geometry", ["geometry"]),
     ("data, matching, metrics", ["data", "matching", "evaluation"]),
     ("classical estimators", ["solvers.base", "solvers.classical"]),

@@ -36,6 +36,7 @@ from epigraph_vo.ba.tracks import PairMatches, Tracks, build_tracks, node_codes
 from epigraph_vo.ba.triangulation import (observation_depths, reprojection_errors,
                                           triangulate_tracks)
 from epigraph_vo.geometry.se3 import invert
+from epigraph_vo.timing import ms_since
 
 logger = logging.getLogger(__name__)
 
@@ -114,7 +115,7 @@ class LocalBundleAdjuster:
         """Bundle-adjust the window; refined poses replace the stored ones and are returned."""
         start = time.perf_counter()
         result, graph, values = self._adjust()
-        result.window_ms = (time.perf_counter() - start) * 1e3
+        result.window_ms = ms_since(start)
         if result.ok:
             result.residual_ms, result.jacobian_ms = _profile(graph, values)
         else:

@@ -13,6 +13,7 @@ import logging
 import time
 
 from epigraph_vo.errors import EpigraphError
+from epigraph_vo.timing import ms_since
 
 NAME = "pose"
 HELP = "relative pose of camera 2 in camera 1 from two images or from a matches .npz"
@@ -76,7 +77,7 @@ def _matches(args, cfg, timing: dict):
         if args.images:
             raise PoseError("give either two images or --matches FILE.npz, not both")
         matches = load_matches(args.matches)
-        timing["load"] = _ms_since(tic)
+        timing["load"] = ms_since(tic)
         return matches
     if len(args.images) != 2:
         raise PoseError(f"expected two images (or --matches FILE.npz), got {len(args.images)}")
@@ -86,11 +87,11 @@ def _matches(args, cfg, timing: dict):
         # one K cannot describe two image sizes; a pose from the wrong K is silently wrong
         raise PoseError(f"the images are {w0}x{h0} and {w1}x{h1} px but only --intrinsics is given: "
                         "give --intrinsics2 for image 2")
-    timing["load"] = _ms_since(tic)
+    timing["load"] = ms_since(tic)
     matcher = make_matcher(cfg.matcher)
     tic = time.perf_counter()
     matches = matcher.match(*images)
-    timing["match"] = _ms_since(tic)
+    timing["match"] = ms_since(tic)
     return matches
 
 
@@ -125,10 +126,6 @@ def _check_parallax(matches, K0, K1) -> None:
         raise PoseError(f"no parallax: a {deg:.2f} deg rotation alone explains the {len(matches)} matches "
                         f"to a median {px:.2f} px (under {MIN_PARALLAX_PX} px: identical or still images, "
                         "or a camera turning in place); the translation cannot be observed")
-
-
-def _ms_since(tic: float) -> float:
-    return (time.perf_counter() - tic) * 1e3
 
 
 def pose_report(estimate, n_matches: int, method: str, timing: dict) -> dict:

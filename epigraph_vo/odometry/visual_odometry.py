@@ -48,6 +48,7 @@ from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePol
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
 from epigraph_vo.odometry.scale import ScalePolicy
 from epigraph_vo.throttle import ThrottledWarnings, exception_kind
+from epigraph_vo.timing import ms_since
 
 log = logging.getLogger(__name__)
 
@@ -176,7 +177,7 @@ class VisualOdometry:
         if broken:
             self._flag_break(est, gap)
         est.frame_id, est.refined_keyframes = self._frame_id, refined
-        est.timing_ms["total"] = 1e3 * (time.perf_counter() - t0)
+        est.timing_ms["total"] = ms_since(t0)
         return est
 
     # -- steps ---------------------------------------------------------------------------------
@@ -219,7 +220,7 @@ class VisualOdometry:
 
         t0 = time.perf_counter()
         matches = self.matcher.match_frames(kf.frame_id, kf.image, self._frame_id, image)
-        timing["matching"] = 1e3 * (time.perf_counter() - t0)
+        timing["matching"] = ms_since(t0)
         if len(matches) < odo.min_matches:
             raise TrackingLost(f"{len(matches)} matches < odometry.min_matches={odo.min_matches}")
 

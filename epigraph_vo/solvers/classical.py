@@ -23,6 +23,7 @@ from epigraph_vo.geometry.camera import normalize_points
 from epigraph_vo.matching.base import Matches
 from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
 from epigraph_vo.throttle import ThrottledWarnings, exception_kind
+from epigraph_vo.timing import ms_since
 
 log = logging.getLogger(__name__)
 _warnings = ThrottledWarnings(log)
@@ -59,7 +60,7 @@ class OpenCVEssentialSolver(RelativePoseSolver):
         # contiguous: OpenCV misreads a strided K (KITTI's P[:, :3]) without a word
         K0, K1 = np.ascontiguousarray(K0, dtype=float), np.ascontiguousarray(K1, dtype=float)
         est = self._tries(matches, K0, K1)
-        est.timing_ms["solver"] = (time.perf_counter() - tic) * 1e3
+        est.timing_ms["solver"] = ms_since(tic)
         return est
 
     def _tries(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
@@ -155,7 +156,7 @@ class PoselibSolver(RelativePoseSolver):
         except Exception as exc:  # noqa: BLE001 - a solver reports, never raises
             log.debug("poselib failed", exc_info=True)
             est = PoseEstimate.failure(n, f"poselib: {exc}")
-        est.timing_ms["solver"] = (time.perf_counter() - tic) * 1e3
+        est.timing_ms["solver"] = ms_since(tic)
         return est
 
     def _solve(self, matches, K0, K1) -> PoseEstimate:

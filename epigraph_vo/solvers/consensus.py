@@ -46,6 +46,7 @@ import numpy as np
 from epigraph_vo.geometry import normalize_points
 from epigraph_vo.geometry.epipolar import sampson_terms, uv_columns
 from epigraph_vo.geometry.se3 import skew
+from epigraph_vo.timing import ms_since
 
 CONSENSUS = ("poselib", "magsac", "both", "none")
 MIN_TRUSTED = 16  # the guided run samples from at least this many of the highest weights
@@ -126,7 +127,7 @@ class ConsensusStage:
             guided = self.poselib.solve(matches.subset(_trusted(weights)), K0, K1)
             if guided.ok:
                 pool.append(Candidate("guided", guided.R, guided.t))
-        timing["guided"] = _ms_since(tic)
+        timing["guided"] = ms_since(tic)
         tic = time.perf_counter()
         w = np.ones(len(matches)) if weights is None else \
             self.prior + (1.0 - self.prior) * np.asarray(weights, float)
@@ -139,7 +140,7 @@ class ConsensusStage:
             return None
         cost, best = min(scored, key=lambda sc: sc[0])
         decision = self._refined(best, cost, x1, x2, w, focal, floor)
-        timing["select"] = _ms_since(tic)
+        timing["select"] = ms_since(tic)
         return decision
 
     def _floor_support(self, pool, errors: dict, classical: set) -> int:
@@ -174,7 +175,3 @@ def _trusted(weights: np.ndarray) -> np.ndarray:
     if len(trusted) >= MIN_TRUSTED:
         return trusted
     return np.argsort(-weights, kind="stable")[:MIN_TRUSTED]
-
-
-def _ms_since(tic: float) -> float:
-    return (time.perf_counter() - tic) * 1e3

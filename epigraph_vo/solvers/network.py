@@ -35,6 +35,7 @@ from epigraph_vo.matching.base import Matches
 from epigraph_vo.solvers.consensus import CONSENSUS, Candidate, ConsensusStage
 from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
 from epigraph_vo.throttle import ThrottledWarnings, exception_kind
+from epigraph_vo.timing import ms_since
 
 log = logging.getLogger(__name__)
 _warnings = ThrottledWarnings(log)
@@ -182,26 +183,26 @@ class NetworkSolver(RelativePoseSolver):
         if self.stage is not None:
             tic = time.perf_counter()
             classical = self.stage.classical(matches, K0, K1)
-            timing["consensus"] = _ms_since(tic)
+            timing["consensus"] = ms_since(tic)
         first = (classical or {}).get("poselib")  # PoseLib's E0, not run twice
         tic = time.perf_counter()
         graph = build_epipolar_graph(matches.kpts0, matches.kpts1, K0, K1, self.graph_cfg,
                                      conf=matches.conf, device=self.device, first=first)
-        timing["graph"] = _ms_since(tic)
+        timing["graph"] = ms_since(tic)
         tic = time.perf_counter()
         with torch.inference_mode():
             out = self.model(graph.data, nullspace=self.head != "regression")
-        timing["network"] = _ms_since(tic)
+        timing["network"] = ms_since(tic)
         tic = time.perf_counter()
         pose = head_poses(out, graph.data, self.head)[0]
-        timing["pose"] = _ms_since(tic)
+        timing["pose"] = ms_since(tic)
         if self.stage is not None:
             return self._consensus(pose, out, graph, matches, K0, K1, classical, timing)
         if self.refine_kernel_px > 0:
             tic = time.perf_counter()
             pose = WeightedProblem.of_network(pose, out, graph, K0, K1,
                                               self.refine_kernel_px).refined()
-            timing["refine"] = _ms_since(tic)
+            timing["refine"] = ms_since(tic)
         return self._estimate(pose, graph, len(matches), timing)
 
     def _consensus(self, pose, out, graph, matches, K0, K1, classical, timing) -> PoseEstimate:
@@ -283,10 +284,6 @@ class WeightedProblem:
         from epigraph_vo.geometry.refine import refine_relative_pose
         R, t = refine_relative_pose(self.starts, self.x1, self.x2, self.weights, self.scale)
         return self.pose._replace(R=R, t=t)
-
-
-def _ms_since(tic: float) -> float:
-    return (time.perf_counter() - tic) * 1e3
 
 
 def checked_graph(graph_cfg, ckpt: dict, path):

@@ -18,6 +18,7 @@ import numpy as np
 
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
+from epigraph_vo.timing import ms_since
 
 log = logging.getLogger(__name__)
 
@@ -113,11 +114,11 @@ class RegressorSolver(RelativePoseSolver):
         tic = time.perf_counter()
         x = pair_tensor(image0, image1, tuple(self.cfg.input_size), self.flow_input)
         if self.flow_input:
-            timing["flow"] = _ms_since(tic)
+            timing["flow"] = ms_since(tic)
             tic = time.perf_counter()
         with torch.inference_mode():
             out = self.model(torch.from_numpy(x)[None].to(self.device))
-        timing["network"] = _ms_since(tic)
+        timing["network"] = ms_since(tic)
         return out
 
     def _solve(self, n: int, K0, K1, image0, image1, timing: dict) -> PoseEstimate:
@@ -133,7 +134,7 @@ class RegressorSolver(RelativePoseSolver):
         if self.fine:
             tic = time.perf_counter()
             R, t = self._refined(R, t, K0, K1, image0, image1)
-            timing["refine"] = _ms_since(tic)
+            timing["refine"] = ms_since(tic)
         # no matches are used: every match counts as support, so the odometry's inlier gate
         # (odometry.min_inliers) does not judge a regressor
         return PoseEstimate(R=R, t=t, inliers=np.ones(n, dtype=bool), scale=length, timing_ms=timing)
@@ -151,10 +152,6 @@ class RegressorSolver(RelativePoseSolver):
         x1, x2 = normalize_points(p0, K0), normalize_points(p1, K1)
         focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
         return refine_relative_pose([(R, t)], x1, x2, np.ones(len(x1)), FLOW_KERNEL_PX / (scale * focal))
-
-
-def _ms_since(tic: float) -> float:
-    return (time.perf_counter() - tic) * 1e3
 
 
 def make_regressor_solver(cfg) -> RegressorSolver:
