@@ -41,6 +41,11 @@ class PinholeCamera:
         return np.column_stack([self.fx * X[:, 0:1] / z + self.cx, self.fy * X[:, 1:2] / z + self.cy])
 
 
+def mean_focal(K0: np.ndarray, K1: np.ndarray) -> float:
+    """The mean of both cameras' ``fx`` and ``fy``: the pixels per normalized unit of a pair."""
+    return float(K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1]) / 4.0
+
+
 def normalize_points(px: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Pixels ``[N, 2]`` -> ``K^-1 [u, v, 1]^T`` as ``[N, 3]`` (third coordinate 1)."""
     px = np.asarray(px, dtype=float).reshape(-1, 2)

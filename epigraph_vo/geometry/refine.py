@@ -75,8 +75,9 @@ def _retract(R, t, basis, delta):
     return R @ so3_exp(delta[:3]), t_new / np.linalg.norm(t_new)
 
 
-def _cost(e: np.ndarray, w: np.ndarray, s2: float) -> float:
-    """Geman-McClure: ``sum w s^2 e^2 / (s^2 + e^2)``."""
+def geman_mcclure(e: np.ndarray, w: np.ndarray, s2: float) -> float:
+    """The Geman-McClure cost ``sum w s^2 e^2 / (s^2 + e^2)`` of residuals ``e`` at kernel ``s``
+    (``s2 = s^2``, in the residuals' units)."""
     e2 = e * e
     return float(np.sum(w * s2 * e2 / (s2 + e2)))
 
@@ -91,7 +92,7 @@ def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
     """``(R, t, cost)`` after at most ``iterations`` LM steps at a fixed kernel scale
     (``x1``, ``x2``: :func:`~epigraph_vo.geometry.epipolar.uv_columns`)."""
     e = sampson_terms(skew(t) @ R, x1, x2)[0]
-    current, damping = _cost(e, w, s2), 1e-3
+    current, damping = geman_mcclure(e, w, s2), 1e-3
     for _ in range(iterations):
         basis = _tangent_basis(t)
         J = _jacobian(skew(t) @ R, _dE_dparams(R, t, basis), x1, x2)  # [N, 5]
@@ -106,7 +107,7 @@ def _levenberg_marquardt(R, t, x1, x2, w, s2: float, iterations: int):
                 break
             R_new, t_new = _retract(R, t, basis, delta)
             e_new = sampson_terms(skew(t_new) @ R_new, x1, x2)[0]
-            new = _cost(e_new, w, s2)
+            new = geman_mcclure(e_new, w, s2)
             if new < current:
                 converged = np.linalg.norm(delta) < STEP_TOLERANCE
                 R, t, e, current = R_new, t_new, e_new, new
@@ -124,7 +125,7 @@ def robust_cost(R: np.ndarray, t: np.ndarray, x1: np.ndarray, x2: np.ndarray,
     its final kernel scale (``scale`` in normalized units), over every match."""
     t = np.asarray(t, float) / np.linalg.norm(t)
     e = sampson_terms(skew(t) @ np.asarray(R, float), uv_columns(x1), uv_columns(x2))[0]
-    return _cost(e, np.asarray(weights, float), float(scale) ** 2)
+    return geman_mcclure(e, np.asarray(weights, float), float(scale) ** 2)
 
 
 def refine_relative_pose(starts: Sequence[tuple[np.ndarray, np.ndarray]], x1: np.ndarray,

@@ -19,7 +19,7 @@ import torch
 
 from epigraph_vo.config import GraphConfig
 from epigraph_vo.errors import EpigraphError
-from epigraph_vo.geometry.camera import normalize_points
+from epigraph_vo.geometry.camera import mean_focal, normalize_points
 from epigraph_vo.graph.initial import initial_essential
 from epigraph_vo.graph.knn import knn_edges
 from epigraph_vo.graph.nodes import node_features
@@ -117,7 +117,7 @@ def build_epipolar_graph(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K
     kept, fallback = select_nodes(sampson, cfg.tau, cfg.min_nodes)
     c = None if conf is None else conf[kept]
     if cfg.node_features == "residuals":
-        focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
+        focal = mean_focal(K0, K1)
         extra = residual_features(x1[kept], x2[kept], hyp.E0, hyp.E1, focal,
                                   cfg.e0_threshold_px, c)
         x = torch.from_numpy(np.concatenate([x1[kept], x2[kept], extra], axis=1)

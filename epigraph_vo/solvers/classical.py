@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from epigraph_vo.geometry.camera import normalize_points
+from epigraph_vo.geometry.camera import mean_focal, normalize_points
 from epigraph_vo.matching.base import Matches
 from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
 from epigraph_vo.throttle import ThrottledWarnings, exception_kind
@@ -35,10 +35,6 @@ RETRIES = 3  # OpenCV solves tried (reseeded) before the PoseLib fallback
 def _distinct(px: np.ndarray) -> int:
     """Distinct keypoints (to a thousandth of a pixel): copies add no constraint on E."""
     return len(np.unique(np.round(px, 3), axis=0))
-
-
-def _mean_focal(K0: np.ndarray, K1: np.ndarray) -> float:
-    return float(K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1]) / 4.0
 
 
 class OpenCVEssentialSolver(RelativePoseSolver):
@@ -90,7 +86,7 @@ class OpenCVEssentialSolver(RelativePoseSolver):
         if np.allclose(K0, K1):
             return p0, p1, K0, self.threshold_px
         x0, x1 = normalize_points(p0, K0)[:, :2], normalize_points(p1, K1)[:, :2]
-        return x0, x1, np.eye(3), self.threshold_px / _mean_focal(K0, K1)
+        return x0, x1, np.eye(3), self.threshold_px / mean_focal(K0, K1)
 
     def _solve(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> PoseEstimate:
         import cv2

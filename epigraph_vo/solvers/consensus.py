@@ -43,8 +43,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from epigraph_vo.geometry import normalize_points
-from epigraph_vo.geometry.epipolar import sampson_terms, uv_columns
+from epigraph_vo.geometry import mean_focal, normalize_points
+from epigraph_vo.geometry.epipolar import sampson_residuals
+from epigraph_vo.geometry.refine import geman_mcclure, refine_relative_pose
 from epigraph_vo.geometry.se3 import skew
 from epigraph_vo.timing import ms_since
 
@@ -75,15 +76,7 @@ class Decision(NamedTuple):
 def sampson_px(R, t, x1: np.ndarray, x2: np.ndarray, focal: float) -> np.ndarray:
     """``[N]`` absolute Sampson errors in pixels of pose ``(R, t)`` on normalized ``[N, 3]``."""
     t = np.asarray(t, float) / max(np.linalg.norm(t), 1e-300)
-    return np.abs(sampson_terms(skew(t) @ np.asarray(R, float), uv_columns(x1),
-                                uv_columns(x2))[0]) * focal
-
-
-def robust_cost_px(errors_px: np.ndarray, weights: np.ndarray, kernel_px: float) -> float:
-    """``sum_i weights_i s^2 e_i^2 / (s^2 + e_i^2)``: the Geman-McClure cost at kernel ``s``
-    (pixels), in px^2 (:func:`epigraph_vo.geometry.refine.robust_cost` in pixels)."""
-    s2, e2 = kernel_px ** 2, errors_px ** 2
-    return float(np.sum(weights * s2 * e2 / (s2 + e2)))
+    return np.abs(sampson_residuals(skew(t) @ np.asarray(R, float), x1, x2)) * focal
 
 
 class ConsensusStage:
@@ -119,7 +112,7 @@ class ConsensusStage:
         weights, every match counts fully and there is no guided run). None where no candidate
         is finite."""
         tic = time.perf_counter()
-        focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
+        focal = mean_focal(K0, K1)
         x1, x2 = normalize_points(matches.kpts0, K0), normalize_points(matches.kpts1, K1)
         pool = [Candidate(name, est.R, est.t) for name, est in classical.items() if est.ok]
         pool += list(candidates)
@@ -134,12 +127,12 @@ class ConsensusStage:
         pool = [c for c in pool if np.isfinite(c.R).all() and np.isfinite(c.t).all()]
         errors = {id(c): sampson_px(c.R, c.t, x1, x2, focal) for c in pool}
         floor = self._floor_support(pool, errors, set(classical))
-        scored = [(robust_cost_px(errors[id(c)], w, self.kernel_px), c) for c in pool
+        scored = [(geman_mcclure(errors[id(c)], w, self.kernel_px ** 2), c) for c in pool
                   if self._supported(errors[id(c)], floor)]
         if not scored:
             return None
         cost, best = min(scored, key=lambda sc: sc[0])
-        decision = self._refined(best, cost, x1, x2, w, focal, floor)
+        decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, floor)
         timing["select"] = ms_since(tic)
         return decision
 
@@ -152,19 +145,18 @@ class ConsensusStage:
         """Whether a pose explains at least ``min_support`` of the classical floor's matches."""
         return int((errors_px < self.threshold_px).sum()) >= self.min_support * floor
 
-    def _refined(self, best: Candidate, cost: float, x1, x2, w, focal: float, floor: int) -> Decision:
-        """Step 5: ``best`` refined under the weighted robust cost on every match, kept if no
-        costlier and still supported."""
-        from epigraph_vo.geometry.refine import refine_relative_pose
-
+    def _refined(self, best: Candidate, cost: float, errors_px: np.ndarray, x1, x2, w, focal: float,
+                 floor: int) -> Decision:
+        """Step 5: ``best`` (its Sampson errors ``errors_px``) refined under the weighted robust
+        cost on every match, kept if no costlier and still supported."""
         R, t, source = best.R, best.t, best.source
         R2, t2 = refine_relative_pose([(R, t)], x1, x2, w, self.kernel_px / focal)
         if np.isfinite(R2).all() and np.isfinite(t2).all():
             errors2 = sampson_px(R2, t2, x1, x2, focal)
-            cost2 = robust_cost_px(errors2, w, self.kernel_px)
+            cost2 = geman_mcclure(errors2, w, self.kernel_px ** 2)
             if cost2 <= cost and self._supported(errors2, floor):
-                R, t, cost, source = R2, t2, cost2, f"{source}+refined"
-        inliers = sampson_px(R, t, x1, x2, focal) < self.threshold_px
+                R, t, cost, source, errors_px = R2, t2, cost2, f"{source}+refined", errors2
+        inliers = errors_px < self.threshold_px
         return Decision(np.asarray(R, float), np.asarray(t, float), inliers, source, cost)
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from epigraph_vo.errors import EpigraphError
+from epigraph_vo.geometry import mean_focal
 from epigraph_vo.matching.base import Matches
 from epigraph_vo.solvers.consensus import CONSENSUS, Candidate, ConsensusStage
 from epigraph_vo.solvers.base import PoseEstimate, RelativePoseSolver
@@ -271,9 +272,8 @@ class WeightedProblem:
 
         regressed = head_poses(out, graph.data, "regression")[0]
         x = graph.data.x.detach().double().cpu().numpy()
-        focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
         return cls(pose, [(pose.R, pose.t), (regressed.R, regressed.t)], x[:, 0:3], x[:, 3:6],
-                   out["weights"].detach().double().cpu().numpy(), kernel_px / focal)
+                   out["weights"].detach().double().cpu().numpy(), kernel_px / mean_focal(K0, K1))
 
     def cost(self, R, t) -> float:
         from epigraph_vo.geometry.refine import robust_cost

@@ -141,7 +141,7 @@ class RegressorSolver(RelativePoseSolver):
 
     def _refined(self, R, t, K0, K1, image0, image1):
         """DiffPoseNet's fine stage: the coarse pose refined on the flow's correspondences."""
-        from epigraph_vo.geometry import normalize_points
+        from epigraph_vo.geometry import mean_focal, normalize_points
         from epigraph_vo.geometry.refine import refine_relative_pose
         from epigraph_vo.regressors.flow import flow_correspondences
 
@@ -150,7 +150,7 @@ class RegressorSolver(RelativePoseSolver):
         if len(p0) < 8:
             return R, t
         x1, x2 = normalize_points(p0, K0), normalize_points(p1, K1)
-        focal = 0.25 * (K0[0, 0] + K0[1, 1] + K1[0, 0] + K1[1, 1])
+        focal = mean_focal(K0, K1)
         return refine_relative_pose([(R, t)], x1, x2, np.ones(len(x1)), FLOW_KERNEL_PX / (scale * focal))
 
 
