@@ -41,10 +41,10 @@ def seeded(seed: int):
 
     shipped = scale.ground_height_unit
 
-    def ground_height_unit(x1, x2, R, t, rng=None, min_points=20):
+    def ground_height_unit(x1, x2, R, t, rng=None, **kwargs):
         if seed and rng is not None:
             rng = np.random.default_rng([seed, int(rng.integers(2 ** 31))])
-        return shipped(x1, x2, R, t, rng=rng, min_points=min_points)
+        return shipped(x1, x2, R, t, rng=rng, **kwargs)
 
     return shipped, ground_height_unit
 

@@ -230,8 +230,13 @@ class OdometryConfig:
                                    ge=0.0)
     camera_height_m: float = param(1.65, "ground_plane: the camera above the road (KITTI's 1.65 m)",
                                    gt=0.0)
-    speed_smoothing: float = param(0.5, "low-pass on measured speed: new = a * old + (1 - a) * "
-                                   "measured", ge=0.0, le=0.99)
+    ground_estimator: str = param("inverse_depth", "ground_plane: how the road is fitted: "
+                                  "inverse_depth (a plane in inverse depth, residuals in pixels) | "
+                                  "triangulated (a plane through the 3-D points)",
+                                  choices=("inverse_depth", "triangulated"))
+    speed_accel_mps2: float = param(4.0, "regressed and ground_plane: the speed filter lets the "
+                                    "speed change by this much per second, 1-sigma, m/s^2 (a car "
+                                    "2-5; a hand-held or flying camera more)", gt=0.0)
     sigma_rot_deg: float = param(0.5, "1-sigma rotation noise of a relative pose with 100 inliers",
                                  gt=0.0)
     sigma_trans_rel: float = param(0.1, "1-sigma translation noise, as a fraction of the step length",

@@ -78,41 +78,99 @@ def test_reset_starts_again_at_the_origin(street):
 
 
 def test_scale_policies():
-    regressed = ScalePolicy("regressed", 10.0, 1.65, 0.0)
+    from epigraph_vo.odometry.scale import GroundHeight
+
+    regressed = ScalePolicy("regressed", 10.0, 1.65, 2.0)
     assert regressed.length(0.1) == pytest.approx(1.0)  # no measurement yet: the prior speed
-    assert regressed.length(0.1, regressed=2.5) == 2.5
-    assert regressed.length(0.2) == pytest.approx(5.0)  # then the last measured speed, 25 m/s
-    assert ScalePolicy("constant_speed", 8.0, 1.65, 0.0).length(0.5, regressed=2.5) == pytest.approx(4.0)
-    ext = ScalePolicy("external", 8.0, 1.65, 0.0)
+    assert regressed.length(0.1, 0.1, regressed=2.5) == 2.5  # the first measurement is taken whole
+    assert regressed.length(0.2, 0.2) == pytest.approx(5.0)  # then the filtered speed, 25 m/s
+    assert ScalePolicy("constant_speed", 8.0, 1.65, 2.0).length(0.5, regressed=2.5) == pytest.approx(4.0)
+    ext = ScalePolicy("external", 8.0, 1.65, 2.0)
     assert ext.length(0.5) == pytest.approx(4.0)
     ext.set_external_speed(-3.0)
     assert ext.length(0.5) == pytest.approx(1.5)
-    ground = ScalePolicy("ground_plane", 10.0, camera_height_m=1.65, speed_smoothing=0.0)
-    assert ground.length(0.1, ground_height=1.65 / 0.8) == pytest.approx(0.8)
-    smooth = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_smoothing=0.5)
-    assert smooth.length(0.1, ground_height=1.0 / 0.8) == pytest.approx(0.8)  # 8 m/s
-    assert smooth.length(0.1, ground_height=1.0) == pytest.approx(0.9)  # 10 m/s measured -> 9 m/s
+    ground = ScalePolicy("ground_plane", 10.0, camera_height_m=1.65, speed_accel_mps2=2.0)
+    assert ground.length(0.1, 0.1, ground=GroundHeight(1.65 / 0.8, 0.01)) == pytest.approx(0.8)
 
 
-def test_ground_height_recovers_the_road_below_a_pitched_camera():
-    """Road points 1.65 m below a slightly pitched camera, seen after 1.2 m forward: with the
-    unit-length translation the road is 1.65 / 1.2 below the camera."""
+def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one():
+    """8 m/s measured surely; 8.5 m/s a frame later moves the speed by the Kalman gain: much when
+    that fit is as sure as the filter, little when it is ten times less sure. 30 m/s, far outside
+    the filter's sigma, is refused three times and taken the fourth: the motion did change."""
+    from epigraph_vo.odometry.scale import GATE_SIGMAS, GROUND_SIGMA_GAIN, MAX_REFUSED, GroundHeight
+
+    def filtered(rel_sigma_second):
+        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
+        f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.005))  # 8 m/s, sigma 0.28 m/s
+        f.length(0.1, 0.1, ground=GroundHeight(1.0 / 0.85, rel_sigma_second))  # 8.5 m/s
+        return f.speed
+
+    var0 = (GROUND_SIGMA_GAIN * 0.005 * 8.0) ** 2 + (2.0 * 0.1) ** 2  # after the prediction
+    sure = (GROUND_SIGMA_GAIN * 0.005 * 8.5) ** 2
+    assert filtered(0.005) == pytest.approx(8.0 + 0.5 * var0 / (var0 + sure))
+    assert 8.0 < filtered(0.05) < 8.05 < 8.2 < filtered(0.005)
+
+    f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
+    f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.005))
+    wild = GroundHeight(1.0 / 3.0, 0.005)  # 30 m/s, about 20 of the filter's sigmas
+    assert (22.0 / np.sqrt(var0 + sure)) > GATE_SIGMAS
+    for k in range(MAX_REFUSED):
+        assert f.length(0.1, 0.1 * (k + 1), ground=wild) == pytest.approx(0.8, rel=1e-9)
+    assert f.length(0.1, 0.1 * (MAX_REFUSED + 1), ground=wild) == pytest.approx(3.0)
+    f.reset()
+    assert f.speed == 10.0  # the prior again
+
+
+def _road_pair(rng, n_road=300, n_clutter=150, clutter_top=1.0, noise_px=0.0, focal=370.0):
+    """Road points 1.65 m below a camera pitched by 2 deg, and clutter above the road, seen
+    again after 1.2 m forward and 1 deg of yaw: ``(x1, x2, R, t_unit, true unit-baseline height)``."""
     from epigraph_vo.geometry import invert, make_pose, so3_exp
-    from epigraph_vo.odometry.scale import ground_height_unit
 
-    rng = np.random.default_rng(0)
     pitch = so3_exp([np.radians(2.0), 0, 0])
-    road = np.column_stack([rng.uniform(-5, 5, 300), np.full(300, 1.65), rng.uniform(4, 30, 300)])
-    clutter = np.column_stack([rng.uniform(-8, 8, 150), rng.uniform(-3, 1.0, 150), rng.uniform(5, 40, 150)])
+    road = np.column_stack([rng.uniform(-5, 5, n_road), np.full(n_road, 1.65), rng.uniform(4, 30, n_road)])
+    clutter = np.column_stack([rng.uniform(-8, 8, n_clutter), rng.uniform(-3, clutter_top, n_clutter),
+                               rng.uniform(5, 40, n_clutter)])
     X1 = np.vstack([road, clutter]) @ pitch.T  # points in the pitched camera 1
-    T_rel = make_pose(so3_exp([0, np.radians(1.0), 0]), [0.05, 0.0, 1.2])
-    T21 = invert(T_rel)
+    T21 = invert(make_pose(so3_exp([0, np.radians(1.0), 0]), [0.05, 0.0, 1.2]))
     X2 = X1 @ T21[:3, :3].T + T21[:3, 3]
     x1, x2 = X1 / X1[:, 2:3], X2 / X2[:, 2:3]
-    t = T21[:3, 3] / np.linalg.norm(T21[:3, 3])
-    h = ground_height_unit(x1, x2, T21[:3, :3], t)
-    assert h == pytest.approx(1.65 / np.linalg.norm(T21[:3, 3]), rel=1e-3)  # distance: rotation-free
-    assert ground_height_unit(x1[:5], x2[:5], T21[:3, :3], t) is None  # too few points
+    x1[:, :2] += rng.normal(0, noise_px / focal, (len(x1), 2))
+    x2[:, :2] += rng.normal(0, noise_px / focal, (len(x2), 2))
+    baseline = np.linalg.norm(T21[:3, 3])
+    return x1, x2, T21[:3, :3], T21[:3, 3] / baseline, 1.65 / baseline
+
+
+@pytest.mark.parametrize("method", ["inverse_depth", "triangulated"])
+def test_ground_height_recovers_the_road_below_a_pitched_camera(method):
+    """With the unit-length translation the road is 1.65 / 1.2 below the camera (distance:
+    rotation-free), whichever way it is fitted."""
+    from epigraph_vo.odometry.scale import ground_height_unit
+
+    x1, x2, R, t, true = _road_pair(np.random.default_rng(0))
+    fit = ground_height_unit(x1, x2, R, t, method=method, focal_px=370.0)
+    assert fit.height == pytest.approx(true, rel=1e-3)
+    assert 0 <= fit.rel_sigma < 1e-3  # noise-free: the fit is sure of it
+    assert ground_height_unit(x1[:5], x2[:5], R, t, method=method) is None  # too few points
+
+
+def test_the_road_fit_sigma_grows_with_the_pixel_noise_and_bounds_its_error():
+    """The speed filter weighs each road fit by its own sigma, so that sigma must follow the fit's
+    real error: 4x the keypoint noise gives more than twice the sigma, and at SIFT's half pixel
+    every one of 40 draws errs by less than 3 of its inflated sigmas (GROUND_SIGMA_GAIN x)."""
+    from epigraph_vo.odometry.scale import GROUND_SIGMA_GAIN, ground_height_unit
+
+    def fits(noise_px):
+        out = []
+        for seed in range(40):
+            x1, x2, R, t, true = _road_pair(np.random.default_rng(seed), noise_px=noise_px)
+            fit = ground_height_unit(x1, x2, R, t, rng=np.random.default_rng(seed), focal_px=370.0)
+            out.append((abs(np.log(fit.height / true)), fit.rel_sigma))
+        return np.array(out)
+
+    quarter, half, one = fits(0.25), fits(0.5), fits(1.0)
+    assert np.median(one[:, 1]) > 2.0 * np.median(quarter[:, 1])
+    assert np.median(quarter[:, 0]) < np.median(half[:, 0]) < np.median(one[:, 0])
+    assert np.all(half[:, 0] < 3.0 * GROUND_SIGMA_GAIN * half[:, 1])
 
 
 def test_a_replay_whose_trajectory_cannot_be_aligned_still_writes_its_results(street, tmp_path):
