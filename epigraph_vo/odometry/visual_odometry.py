@@ -108,8 +108,6 @@ class VisualOdometry:
         self._last_cov = np.zeros((6, 6))
         self._velocity: tuple[np.ndarray, float] | None = None  # (T_delta, dt) of the last good step
         self._previous: Keyframe | None = None  # the last tracked frame, for the retry
-        # (reference keyframe id, T_kf_cam) of the last tracked frame, for the chained length
-        self._previous_rel: tuple[int, np.ndarray] | None = None
         self.keyframe_poses.clear()
         with self._prefetch_lock:
             self._prefetched.clear()  # a pending description finishes unused
@@ -238,10 +236,8 @@ class VisualOdometry:
 
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
-        length = 0.0
-        if parallax >= STATIONARY_FLOW_PX:
-            length = self._length(matches, inl, kf.K, K, estimate, stamp - kf.stamp, stamp)
-            length = self._chained_length(kf, stamp, estimate, length)
+        length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate,
+                                                                         stamp - kf.stamp, stamp)
         T_rel = relative_pose_with_length(estimate.R, estimate.t, length)
         T = kf.T_odom_cam @ T_rel
         cov = kf.covariance + self._step_covariance(kf.T_odom_cam, length, n_inliers)
@@ -259,7 +255,6 @@ class VisualOdometry:
                 self.mapper.submit(KeyframeEvent(kf.frame_id, self._frame_id, K, T_rel, rel_cov,
                                                  matches.kpts0[inl], matches.kpts1[inl]))
         self._previous = current
-        self._previous_rel = (kf.frame_id, T_rel)
         self._remember(stamp, T, cov, delta)
         delta_cov = self._step_covariance(np.eye(4), float(np.linalg.norm(delta[:3, 3])), n_inliers)
         return OdometryEstimate(stamp, T, cov, delta, delta_cov, is_keyframe=is_kf, n_matches=len(matches),
@@ -296,28 +291,6 @@ class VisualOdometry:
                                         method=self.config.odometry.ground_estimator,
                                         focal_px=mean_focal(K0, K1))
         return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height)
-
-    def _chained_length(self, kf: Keyframe, stamp: float, estimate, length: float) -> float:
-        """The keyframe-to-frame length that makes the step from the previous frame as long as the
-        scale policy's speed times the time between the two frames.
-
-        ``length`` is the policy's keyframe-to-frame length, its speed times the time since the
-        keyframe. Put there directly, a frame tracked against the same keyframe as the frame before
-        it would move by the difference of two such lengths, two noisy measurements of the
-        keyframe's whole baseline. Instead the frame lies on its measured direction from the
-        keyframe, one speed-times-interval step from the previous frame's position.
-        """
-        dt_kf = stamp - kf.stamp
-        previous = self._previous
-        if (previous is None or self._previous_rel is None or previous.frame_id == kf.frame_id
-                or self._previous_rel[0] != kf.frame_id or dt_kf <= 0 or previous.stamp >= stamp):
-            return length
-        p = self._previous_rel[1][:3, 3]  # the previous frame in the keyframe
-        u = relative_pose_with_length(estimate.R, estimate.t, 1.0)[:3, 3]  # this frame's direction
-        step = length / dt_kf * (stamp - previous.stamp)
-        along = float(u @ p)
-        disc = along * along - float(p @ p) + step * step
-        return along + np.sqrt(disc) if disc > 0 else max(along, 0.0)
 
     def _adopt_prefetched(self, frame) -> None:
         """Hand the features ``prefetch`` computed for this frame to the matcher's cache; the
