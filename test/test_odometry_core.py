@@ -97,22 +97,22 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     """8 m/s measured surely; 8.5 m/s a frame later moves the speed by the Kalman gain: much when
     that fit is as sure as the filter, little when it is ten times less sure. 30 m/s, far outside
     the filter's sigma, is refused three times and taken the fourth: the motion did change."""
-    from epigraph_vo.odometry.scale import GATE_SIGMAS, GROUND_SIGMA_GAIN, MAX_REFUSED, GroundHeight
+    from epigraph_vo.odometry.scale import GATE_SIGMAS, MAX_REFUSED, GroundHeight
 
     def filtered(rel_sigma_second):
         f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
-        f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.005))  # 8 m/s, sigma 0.28 m/s
+        f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.035))  # 8 m/s, sigma 0.28 m/s
         f.length(0.1, 0.1, ground=GroundHeight(1.0 / 0.85, rel_sigma_second))  # 8.5 m/s
         return f.speed
 
-    var0 = (GROUND_SIGMA_GAIN * 0.005 * 8.0) ** 2 + (2.0 * 0.1) ** 2  # after the prediction
-    sure = (GROUND_SIGMA_GAIN * 0.005 * 8.5) ** 2
-    assert filtered(0.005) == pytest.approx(8.0 + 0.5 * var0 / (var0 + sure))
-    assert 8.0 < filtered(0.05) < 8.05 < 8.2 < filtered(0.005)
+    var0 = (0.035 * 8.0) ** 2 + (2.0 * 0.1) ** 2  # after the prediction
+    sure = (0.035 * 8.5) ** 2
+    assert filtered(0.035) == pytest.approx(8.0 + 0.5 * var0 / (var0 + sure))
+    assert 8.0 < filtered(0.35) < 8.05 < 8.2 < filtered(0.035)
 
     f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
-    f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.005))
-    wild = GroundHeight(1.0 / 3.0, 0.005)  # 30 m/s, about 20 of the filter's sigmas
+    f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.035))
+    wild = GroundHeight(1.0 / 3.0, 0.035)  # 30 m/s, about 20 of the filter's sigmas
     assert (22.0 / np.sqrt(var0 + sure)) > GATE_SIGMAS
     for k in range(MAX_REFUSED):
         assert f.length(0.1, 0.1 * (k + 1), ground=wild) == pytest.approx(0.8, rel=1e-9)
@@ -149,15 +149,26 @@ def test_ground_height_recovers_the_road_below_a_pitched_camera(method):
     x1, x2, R, t, true = _road_pair(np.random.default_rng(0))
     fit = ground_height_unit(x1, x2, R, t, method=method, focal_px=370.0)
     assert fit.height == pytest.approx(true, rel=1e-3)
-    assert 0 <= fit.rel_sigma < 1e-3  # noise-free: the fit is sure of it
+    assert 0 <= fit.rel_sigma < 1e-3 and fit.method == method  # noise-free: the fit is sure of it
     assert ground_height_unit(x1[:5], x2[:5], R, t, method=method) is None  # too few points
+
+
+def test_where_no_plane_holds_to_a_pixel_the_triangulated_fit_answers():
+    """A pixel of noise seen at a focal length of 10^5 px is 300 px of image-2 residual: no
+    inverse-depth plane has 20 inliers, and the triangulated fit gives the height instead."""
+    from epigraph_vo.odometry.scale import ground_height_unit
+
+    x1, x2, R, t, true = _road_pair(np.random.default_rng(1), noise_px=1.0)
+    fit = ground_height_unit(x1, x2, R, t, focal_px=370.0 * 300)
+    assert fit.method == "triangulated"
+    assert fit.height == pytest.approx(true, rel=0.3)
 
 
 def test_the_road_fit_sigma_grows_with_the_pixel_noise_and_bounds_its_error():
     """The speed filter weighs each road fit by its own sigma, so that sigma must follow the fit's
     real error: 4x the keypoint noise gives more than twice the sigma, and at SIFT's half pixel
-    every one of 40 draws errs by less than 3 of its inflated sigmas (GROUND_SIGMA_GAIN x)."""
-    from epigraph_vo.odometry.scale import GROUND_SIGMA_GAIN, ground_height_unit
+    every one of 40 draws errs by less than 3 of its sigmas (inflated by GROUND_SIGMA_GAIN)."""
+    from epigraph_vo.odometry.scale import ground_height_unit
 
     def fits(noise_px):
         out = []
@@ -170,7 +181,7 @@ def test_the_road_fit_sigma_grows_with_the_pixel_noise_and_bounds_its_error():
     quarter, half, one = fits(0.25), fits(0.5), fits(1.0)
     assert np.median(one[:, 1]) > 2.0 * np.median(quarter[:, 1])
     assert np.median(quarter[:, 0]) < np.median(half[:, 0]) < np.median(one[:, 0])
-    assert np.all(half[:, 0] < 3.0 * GROUND_SIGMA_GAIN * half[:, 1])
+    assert np.all(half[:, 0] < 3.0 * half[:, 1])
 
 
 def test_a_replay_whose_trajectory_cannot_be_aligned_still_writes_its_results(street, tmp_path):

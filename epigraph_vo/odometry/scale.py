@@ -11,9 +11,10 @@ GROUND_INLIER_REL = 0.05  # triangulated plane inliers: within this share of the
 GROUND_RANSAC_ITERS = 64
 GROUND_INLIER_PX = 0.5  # inverse_depth plane inliers: within this many pixels of image 2
 # A road fit's length error over its least-squares 1-sigma: the pair's pose error is common to
-# all its points, so the fit is surer than it should be (about 7x on the tuning drive, over every
-# quartile of the fit's sigma; docs/BENCHMARKS.md)
-GROUND_SIGMA_GAIN = 7.0
+# all its points, so a fit is surer than it should be. Measured on the tuning drive (seed 55) over
+# every quartile of the fit's sigma (docs/BENCHMARKS.md): about 7x for the inverse-depth fit and
+# 3x that for the triangulated one, whose equal weights let its far points count as sure ones.
+GROUND_SIGMA_GAIN = {"inverse_depth": 7.0, "triangulated": 21.0}
 MEASURED_REL_SIGMA_MIN = 0.02  # no length measurement is trusted to better than this share
 REGRESSED_REL_SIGMA = 0.1  # the network's regressed magnitude: 1-sigma as a share of it
 GATE_SIGMAS = 3.0  # a speed this many sigmas off the filter's is refused ...
@@ -21,11 +22,12 @@ MAX_REFUSED = 3  # ... unless it is the 4th in a row: then the filter starts aga
 
 
 class GroundHeight(NamedTuple):
-    """The road's distance below camera 1 in units of the pair's baseline, and its relative 1-sigma
-    as the fit itself sees it (before ``GROUND_SIGMA_GAIN``)."""
+    """The road's distance below camera 1 in units of the pair's baseline, its relative 1-sigma
+    (the fit's least-squares sigma times its method's ``GROUND_SIGMA_GAIN``), and the method."""
 
     height: float
     rel_sigma: float
+    method: str = "inverse_depth"
 
 
 class ScalePolicy:
@@ -78,7 +80,7 @@ class ScalePolicy:
             measured, rel_sigma = float(regressed), REGRESSED_REL_SIGMA
         elif self.policy == "ground_plane" and ground is not None and ground.height > 0:
             measured = self.camera_height_m / ground.height
-            rel_sigma = GROUND_SIGMA_GAIN * ground.rel_sigma
+            rel_sigma = ground.rel_sigma
         if self.policy in ("regressed", "ground_plane"):
             self._predict(stamp)
         if measured is not None and dt <= 0:
@@ -113,7 +115,7 @@ class ScalePolicy:
 def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndarray,
                        rng: np.random.Generator | None = None, min_points: int = 20,
                        method: str = "inverse_depth", focal_px: float = 500.0) -> GroundHeight | None:
-    """Distance of the road plane below camera 1, in units of ``|t| = 1``, with the fit's relative
+    """Distance of the road plane below camera 1, in units of ``|t| = 1``, with its relative
     1-sigma, or None.
 
     x1, x2: ``[N, 3]`` normalized inlier points; ``X_2 = R X_1 + t``. Points below the horizon
@@ -125,7 +127,9 @@ def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndar
       2 (how far the point's match moves per unit of inverse depth), so a far road point, whose
       depth a pixel changes by metres, counts for what it can tell. Inliers are within
       ``GROUND_INLIER_PX`` at ``focal_px``. It is the plane-induced homography ``R + t m^T``
-      fitted with ``R, t`` known (Kitt et al., ECMR 2011).
+      fitted with ``R, t`` known (Kitt et al., ECMR 2011). Where no plane has ``min_points``
+      inliers (at highway speed the near road, whose matches hold the plane to a pixel, is not
+      matched) the triangulated fit below is the answer.
     - ``triangulated``: the plane through the triangulated points in 3-D, inliers within
       ``GROUND_INLIER_REL`` of the height, every point weighted alike.
     """
@@ -134,7 +138,9 @@ def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndar
     rng = rng or np.random.default_rng(0)
     z1, z2 = triangulate_depths(R, t, x1, x2)
     if method == "inverse_depth":
-        return _height_from_inverse_depth(x1, x2, R, t, z1, rng, min_points, focal_px)
+        fit = _height_from_inverse_depth(x1, x2, R, t, z1, rng, min_points, focal_px)
+        if fit is not None:
+            return fit
     X = x1 * z1[:, None]
     keep = (z1 > 0) & (z2 > 0) & (x1[:, 1] > 0.02)
     X = X[keep]
@@ -207,16 +213,19 @@ def _height_from_inverse_depth(x1, x2, R, t, z1, rng, min_points: int,
         var = float(r @ r) / dof * float(u @ np.linalg.solve(A.T @ A, u))
     except np.linalg.LinAlgError:
         return None
-    return GroundHeight(1.0 / norm, float(np.sqrt(max(var, 0.0))) / norm)
+    return GroundHeight(1.0 / norm, GROUND_SIGMA_GAIN["inverse_depth"] * float(np.sqrt(max(var, 0.0))) / norm,
+                        "inverse_depth")
 
 
 def _refit_height(P: np.ndarray) -> GroundHeight | None:
     """Least-squares plane through ``P [M, 3]``: its distance from the origin, and that distance's
-    1-sigma (the points' spread about the plane over the square root of their number) over it."""
+    1-sigma (the points' spread about the plane over the square root of their number, times the
+    gain) over it."""
     c = P.mean(axis=0)
     n = np.linalg.svd(P - c)[2][2]
     n = n * np.sign(n[1] or 1.0)
     d = float(n @ c)
     if d <= 0:
         return None
-    return GroundHeight(d, float(np.std((P - c) @ n) / np.sqrt(len(P))) / d)
+    sigma = float(np.std((P - c) @ n) / np.sqrt(len(P))) / d
+    return GroundHeight(d, GROUND_SIGMA_GAIN["triangulated"] * sigma, "triangulated")
