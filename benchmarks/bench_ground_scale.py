@@ -1,7 +1,7 @@
 """How much of a trajectory's ATE is the ground-plane scale's chance: solvers x plane seeds.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_ground_scale.py --sequence SEQ \\
-        [--solvers network,magsac,poselib] [--seeds 5] [--set KEY=VALUE ...]
+        [--solvers network,magsac,poselib] [--seeds 5] [--set KEY=VALUE ...] [--sigma-quartiles]
 
 ``odometry.scale_policy: ground_plane`` finds the road in each pair's triangulated inliers with a
 3-point RANSAC (``epigraph_vo/odometry/scale.py``) seeded by the frame number, so one replay is one
@@ -32,6 +32,9 @@ def parse_args(argv=None):
     p.add_argument("--seeds", type=int, default=5, help="plane seeds per solver (0 .. N-1)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="config override for every replay")
+    p.add_argument("--sigma-quartiles", action="store_true",
+                   help="also: each road fit's length against the ground truth's, by quartile of "
+                        "the fit's sigma (the first solver, seed 0)")
     return p.parse_args(argv)
 
 
@@ -47,6 +50,63 @@ def seeded(seed: int):
         return shipped(x1, x2, R, t, rng=rng, **kwargs)
 
     return shipped, ground_height_unit
+
+
+class FitRecorder:
+    """Every road fit of a replay as ``(stamp, dt, fit)``: ``fit`` from ``ground_height_unit``
+    for the pair (keyframe at ``stamp - dt``, frame at ``stamp``)."""
+
+    def __init__(self):
+        self.fits: list[tuple[float, float, object]] = []
+
+    def __enter__(self):
+        import epigraph_vo.odometry.scale as scale
+        import epigraph_vo.odometry.visual_odometry as vo
+
+        self._scale, self._vo = scale, vo
+        self._fit, self._length = scale.ground_height_unit, vo.VisualOdometry._length
+        last = {}
+
+        def ground_height_unit(*args, **kwargs):
+            last["fit"] = self._fit(*args, **kwargs)
+            return last["fit"]
+
+        def _length(vo_self, matches, inl, K0, K1, estimate, dt, stamp):
+            last["fit"] = None
+            length = self._length(vo_self, matches, inl, K0, K1, estimate, dt, stamp)
+            self.fits.append((stamp, dt, last["fit"]))
+            return length
+
+        scale.ground_height_unit, vo.VisualOdometry._length = ground_height_unit, _length
+        return self
+
+    def __exit__(self, *exc):
+        self._scale.ground_height_unit, self._vo.VisualOdometry._length = self._fit, self._length
+
+    def quartiles(self, seq: Path, poses: Path, camera_height_m: float) -> list[str]:
+        """Per fit method and quartile of its sigma: the rms of log(measured / true length)."""
+        stamps = np.loadtxt(seq / "times.txt").reshape(-1)
+        gt = np.loadtxt(poses).reshape(-1, 3, 4)[:, :, 3]
+        rows = []
+        for stamp, dt, fit in self.fits:
+            if fit is None:
+                continue
+            j = int(np.argmin(np.abs(stamps - stamp)))
+            i = int(np.argmin(np.abs(stamps - (stamp - dt))))
+            true = np.linalg.norm(gt[j] - gt[i])
+            if true > 0.05:
+                rows.append((fit.method, fit.rel_sigma, np.log(camera_height_m / fit.height / true)))
+        lines = ["| fit | sigma quartile | fits | its sigma (median) | rms log(measured / true length) |",
+                 "|---|---|---|---|---|"]
+        for method in sorted({r[0] for r in rows}):
+            sig = np.array([r[1] for r in rows if r[0] == method])
+            err = np.array([r[2] for r in rows if r[0] == method])
+            err = err - np.median(err)  # the Sim(3) scale aligns the common part away
+            for k, q in enumerate(np.array_split(np.argsort(sig), 4)):
+                if len(q):
+                    lines.append(f"| {method} | {k + 1} | {len(q)} | {np.median(sig[q]):.3f} | "
+                                 f"{np.sqrt(np.mean(err[q] ** 2)):.3f} |")
+        return lines
 
 
 def scale_spread(run: Path, poses: Path) -> float:
@@ -74,6 +134,7 @@ def main(argv=None) -> int:
         print(f"bench_ground_scale: {poses}: no ground truth", file=sys.stderr)
         return 2
     print("| solver | ATE per seed [m] | median ATE [m] | per-step scale spread (median) |\n|---|---|---|---|")
+    recorder = FitRecorder()
     with tempfile.TemporaryDirectory() as tmp:
         for solver in [s.strip() for s in args.solvers.split(",")]:
             ates, spreads = [], []
@@ -82,13 +143,20 @@ def main(argv=None) -> int:
                 scale.ground_height_unit = patched
                 try:
                     out = Path(tmp) / f"{solver}-{seed}"
-                    result = replay(seq, {**common, "solver.method": solver}, out)
+                    if args.sigma_quartiles and not recorder.fits and seed == 0:
+                        with recorder:
+                            result = replay(seq, {**common, "solver.method": solver}, out)
+                    else:
+                        result = replay(seq, {**common, "solver.method": solver}, out)
                 finally:
                     scale.ground_height_unit = shipped
                 ates.append(result["ate"])
                 spreads.append(scale_spread(out, poses))
             print(f"| {solver} | {' / '.join(f'{a:.3f}' for a in ates)} | {np.median(ates):.3f} | "
                   f"{np.median(spreads):.3f} |", flush=True)
+    if args.sigma_quartiles:
+        height = config.from_dict(common).odometry.camera_height_m
+        print("\n" + "\n".join(recorder.quartiles(seq, poses, height)))
     return 0
 
 
