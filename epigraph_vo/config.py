@@ -699,9 +699,13 @@ def _get(obj: Any, dotted: str) -> Any:
 # -- loading and merging ----------------------------------------------------------------------
 
 
-RENAMED = {  # keys of earlier versions -> their names now, for the unknown-key error
-    "solver.threshold_px": "solver.threshold_px", "solver.confidence": "solver.confidence",
-    "matcher.loftr_max_side": "matcher.max_side", "torch_threads": "pipeline.solver.torch_threads",
+RENAMED = {  # keys of earlier versions -> what became of them, for the unknown-key error
+    "solver.ransac_threshold_px": "renamed solver.threshold_px",
+    "solver.ransac_confidence": "renamed solver.confidence",
+    "matcher.loftr_max_side": "renamed matcher.max_side",
+    "torch_threads": "renamed pipeline.solver.torch_threads",
+    "odometry.speed_smoothing": "replaced by odometry.speed_accel_mps2, the speed Kalman filter's "
+                                "1-sigma acceleration in m/s^2 (not a low-pass factor)",
 }
 
 
@@ -713,7 +717,7 @@ def _merge(obj: Any, updates: Any, prefix: str = "") -> Any:
     for key, value in updates.items():
         path = f"{prefix}{key}"
         if key not in fields:
-            hint = f"renamed {RENAMED[path]}" if path in RENAMED else f"known: {', '.join(sorted(fields))}"
+            hint = RENAMED[path] if path in RENAMED else f"known: {', '.join(sorted(fields))}"
             raise ConfigError(f"unknown config key '{path}' ({hint})")
         current = getattr(obj, key)
         if _is_section(current):

@@ -36,6 +36,14 @@ def test_unknown_keys_and_wrong_types_name_the_path(tmp_path):
         config.load(tmp_path / "missing.yaml")
 
 
+@pytest.mark.parametrize("old, now", [("solver.ransac_threshold_px", "renamed solver.threshold_px"),
+                                      ("solver.ransac_confidence", "renamed solver.confidence"),
+                                      ("odometry.speed_smoothing", "replaced by odometry.speed_accel_mps2")])
+def test_a_key_of_an_earlier_version_says_what_became_of_it(old, now):
+    with pytest.raises(ConfigError, match=rf"unknown config key '{old}' \({now}"):
+        config.from_dict({old: 0.5})
+
+
 def test_ints_are_accepted_for_floats_and_overrides_apply_last(tmp_path):
     cfg = config.load(None, overrides={"graph.tau": 1, "graph": {"k": 4}})
     assert cfg.graph.tau == 1.0 and isinstance(cfg.graph.tau, float) and cfg.graph.k == 4
