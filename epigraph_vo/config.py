@@ -234,6 +234,8 @@ class OdometryConfig:
                                   "inverse_depth (a plane in inverse depth, residuals in pixels) | "
                                   "triangulated (a plane through the 3-D points)",
                                   choices=("inverse_depth", "triangulated"))
+    landmark_scale: bool = param(True, "ground_plane: where no road is fitted, take the length from "
+                                 "the points this pair shares with the keyframe's own pair")
     speed_accel_mps2: float = param(4.0, "regressed and ground_plane: the speed filter lets the "
                                     "speed change by this much per second, 1-sigma, m/s^2 (a car "
                                     "2-5; a hand-held or flying camera more)", gt=0.0)

@@ -214,3 +214,38 @@ def test_a_lost_pair_is_retried_on_the_previous_frame():
     assert "retried on the previous frame 2" in third.message and third.keyframe_id == 2
     truth = invert(seq.poses[47]) @ seq.poses[51]
     assert rotation_angle_deg(third.T_kf_cam[:3, :3].T @ truth[:3, :3]) < 0.5
+
+
+def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
+    """Keyframe A, keyframe B 1.5 m ahead, a frame 2.0 m beyond B: B's landmarks (its inliers
+    triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free
+    exactly and to a few per cent with half a pixel of noise; too few shared points give None."""
+    from epigraph_vo.geometry import invert, make_pose, normalize_points, so3_exp
+    from epigraph_vo.odometry.scale import relative_length
+    from epigraph_vo.odometry.visual_odometry import _landmarks
+
+    rng = np.random.default_rng(3)
+    K = np.array([[700.0, 0, 620], [0, 700.0, 190], [0, 0, 1]])
+    X = np.column_stack([rng.uniform(-10, 10, 400), rng.uniform(-3, 1.6, 400), rng.uniform(8, 60, 400)])
+    poses = [np.eye(4), make_pose(so3_exp([0, 0.02, 0]), [0.1, 0, 1.5]),
+             make_pose(so3_exp([0, 0.05, 0]), [0.2, 0, 3.5])]  # camera in world, z forward
+
+    def pixels(T, noise=0.0):
+        Xc = X @ invert(T)[:3, :3].T + invert(T)[:3, 3]
+        uv = (Xc / Xc[:, 2:3]) @ K.T
+        return uv[:, :2] + rng.normal(0, noise, (len(X), 2)) if noise else uv[:, :2]
+
+    class Estimate:  # the solver's pose of the pair: X_2 = R X_1 + t, |t| = 1
+        def __init__(self, Ta, Tb):
+            T21 = invert(Tb) @ Ta
+            self.R, self.t = T21[:3, :3], T21[:3, 3] / np.linalg.norm(T21[:3, 3])
+
+    for noise, tol in ((0.0, 1e-6), (0.5, 0.05)):
+        a, b, f = pixels(poses[0], noise), pixels(poses[1], noise), pixels(poses[2], noise)
+        landmarks = _landmarks(b, K, K, a, Estimate(poses[0], poses[1]), np.linalg.norm(poses[1][:3, 3]))
+        B = Estimate(poses[1], poses[2])
+        x1, x2 = normalize_points(b, K), normalize_points(f, K)
+        length, sigma = relative_length(landmarks, b, x1, x2, B.R, B.t)
+        assert length == pytest.approx(np.linalg.norm(poses[2][:3, 3] - poses[1][:3, 3]), rel=tol)
+        assert 0 <= sigma < 0.2
+    assert relative_length(landmarks, b[:5], x1[:5], x2[:5], B.R, B.t) is None

@@ -18,6 +18,9 @@ class Keyframe:
     T_odom_cam: np.ndarray
     covariance: np.ndarray
     n_inliers: int = 0  # inliers of the estimate that made it a keyframe (0 for the first)
+    # the inliers of that estimate, triangulated: (keypoints [M, 2] px in this image, their depths
+    # [M] in metres in this camera), for the next pair's relative scale; None for the first
+    landmarks: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class KeyframeBuffer:

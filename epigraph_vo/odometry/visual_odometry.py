@@ -237,7 +237,7 @@ class VisualOdometry:
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate,
-                                                                         stamp - kf.stamp, stamp)
+                                                                         stamp - kf.stamp, stamp, kf.landmarks)
         T_rel = relative_pose_with_length(estimate.R, estimate.t, length)
         T = kf.T_odom_cam @ T_rel
         cov = kf.covariance + self._step_covariance(kf.T_odom_cam, length, n_inliers)
@@ -247,6 +247,8 @@ class VisualOdometry:
         is_kf = retry or self.policy.is_keyframe(parallax, n_inliers, kf.n_inliers,
                                                  self._frame_id - kf.frame_id)
         current = Keyframe(self._frame_id, stamp, image, K, T, cov, n_inliers)
+        if is_kf and length > 0 and self.config.odometry.landmark_scale:
+            current.landmarks = _landmarks(matches.kpts1[inl], kf.K, K, matches.kpts0[inl], estimate, length)
         if is_kf:
             self._add_keyframe(current)
             if self.mapper is not None and retry:  # no keyframe pair to bundle-adjust: restart
@@ -277,20 +279,24 @@ class VisualOdometry:
 
     # -- helpers -------------------------------------------------------------------------------
 
-    def _length(self, matches, inl, K0, K1, estimate, dt: float, stamp: float) -> float:
-        """Metric length of the step (the scale policy), with the road height where it is asked for."""
-        height = None
+    def _length(self, matches, inl, K0, K1, estimate, dt: float, stamp: float,
+                landmarks: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """Metric length of the step (the scale policy), with the road height where it is asked for,
+        and where the road gives none, the length the keyframe's ``landmarks`` give."""
+        height = relative = None
         if self.scale.policy == "ground_plane":
             from epigraph_vo.geometry import normalize_points
             from epigraph_vo.geometry.camera import mean_focal
-            from epigraph_vo.odometry.scale import ground_height_unit
+            from epigraph_vo.odometry.scale import ground_height_unit, relative_length
 
             x1 = normalize_points(matches.kpts0[inl], K0)
             x2 = normalize_points(matches.kpts1[inl], K1)
             height = ground_height_unit(x1, x2, estimate.R, estimate.t, rng=np.random.default_rng(self._frame_id),
                                         method=self.config.odometry.ground_estimator,
                                         focal_px=mean_focal(K0, K1))
-        return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height)
+            if height is None and landmarks is not None and self.config.odometry.landmark_scale:
+                relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
+        return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height, relative=relative)
 
     def _adopt_prefetched(self, frame) -> None:
         """Hand the features ``prefetch`` computed for this frame to the matcher's cache; the
@@ -393,6 +399,19 @@ def overlapped(vo: VisualOdometry, frames: Iterable) -> Iterator:
         if nxt is not end:
             vo.prefetch(nxt)
         yield vo.process(frame)
+
+
+def _landmarks(kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray, kpts0: np.ndarray, estimate,
+               length: float) -> tuple[np.ndarray, np.ndarray]:
+    """A new keyframe's landmarks: its inlier keypoints and their depths in metres in its camera."""
+    from epigraph_vo.geometry import normalize_points
+    from epigraph_vo.odometry.scale import triangulated_depths
+
+    x1, x2 = normalize_points(kpts0, K0), normalize_points(kpts1, K1)
+    t = np.asarray(estimate.t, dtype=float)
+    z2 = triangulated_depths(x1, x2, estimate.R, t / np.linalg.norm(t), camera=2) * length
+    keep = np.isfinite(z2)
+    return np.asarray(kpts1, dtype=np.float32)[keep], z2[keep]
 
 
 def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np.ndarray:
