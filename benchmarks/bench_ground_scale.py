@@ -4,7 +4,7 @@
         [--solvers network,magsac,poselib] [--seeds 5] [--set KEY=VALUE ...] [--sigma-quartiles]
 
 ``odometry.scale_policy: ground_plane`` finds the road in each pair's triangulated inliers with a
-3-point RANSAC (``epigraph_vo/odometry/scale.py``) seeded by the frame number, so one replay is one
+3-point RANSAC (``epigraph_vo/odometry/road_plane.py``) seeded by the frame number, so one replay is one
 draw of that estimator's chance. This replays the sequence once per solver and plane seed (seed 0
 is the shipped behaviour; seed k > 0 re-seeds every frame's plane RANSAC from its own stream) and
 reports per solver the Sim(3) ATE of each seed, their median, and the spread of the per-step
@@ -40,9 +40,9 @@ def parse_args(argv=None):
 
 def seeded(seed: int):
     """``ground_height_unit`` with each frame's RANSAC stream re-seeded by ``seed`` (0: as shipped)."""
-    import epigraph_vo.odometry.scale as scale
+    import epigraph_vo.odometry.road_plane as road_plane
 
-    shipped = scale.ground_height_unit
+    shipped = road_plane.ground_height_unit
 
     def ground_height_unit(x1, x2, R, t, rng=None, **kwargs):
         if seed and rng is not None:
@@ -60,28 +60,28 @@ class FitRecorder:
         self.fits: list[tuple[float, float, object]] = []
 
     def __enter__(self):
-        import epigraph_vo.odometry.scale as scale
+        import epigraph_vo.odometry.road_plane as road_plane
         import epigraph_vo.odometry.visual_odometry as vo
 
-        self._scale, self._vo = scale, vo
-        self._fit, self._length = scale.ground_height_unit, vo.VisualOdometry._length
+        self._road_plane, self._vo = road_plane, vo
+        self._fit, self._length = road_plane.ground_height_unit, vo.VisualOdometry._length
         last = {}
 
         def ground_height_unit(*args, **kwargs):
             last["fit"] = self._fit(*args, **kwargs)
             return last["fit"]
 
-        def _length(vo_self, matches, inl, K0, K1, estimate, dt, stamp):
+        def _length(vo_self, matches, inl, K0, K1, estimate, dt, stamp, *rest):
             last["fit"] = None
-            length = self._length(vo_self, matches, inl, K0, K1, estimate, dt, stamp)
+            length = self._length(vo_self, matches, inl, K0, K1, estimate, dt, stamp, *rest)
             self.fits.append((stamp, dt, last["fit"]))
             return length
 
-        scale.ground_height_unit, vo.VisualOdometry._length = ground_height_unit, _length
+        road_plane.ground_height_unit, vo.VisualOdometry._length = ground_height_unit, _length
         return self
 
     def __exit__(self, *exc):
-        self._scale.ground_height_unit, self._vo.VisualOdometry._length = self._fit, self._length
+        self._road_plane.ground_height_unit, self._vo.VisualOdometry._length = self._fit, self._length
 
     def quartiles(self, seq: Path, poses: Path, camera_height_m: float) -> list[str]:
         """Per fit method and quartile of its sigma: the rms of log(measured / true length)."""
@@ -122,7 +122,7 @@ def scale_spread(run: Path, poses: Path) -> float:
 def main(argv=None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
-    import epigraph_vo.odometry.scale as scale
+    import epigraph_vo.odometry.road_plane as road_plane
     from bench_realtime import replay
     from epigraph_vo import config
 
@@ -140,7 +140,7 @@ def main(argv=None) -> int:
             ates, spreads = [], []
             for seed in range(args.seeds):
                 shipped, patched = seeded(seed)
-                scale.ground_height_unit = patched
+                road_plane.ground_height_unit = patched
                 try:
                     out = Path(tmp) / f"{solver}-{seed}"
                     if args.sigma_quartiles and not recorder.fits and seed == 0:
@@ -149,7 +149,7 @@ def main(argv=None) -> int:
                     else:
                         result = replay(seq, {**common, "solver.method": solver}, out)
                 finally:
-                    scale.ground_height_unit = shipped
+                    road_plane.ground_height_unit = shipped
                 ates.append(result["ate"])
                 spreads.append(scale_spread(out, poses))
             print(f"| {solver} | {' / '.join(f'{a:.3f}' for a in ates)} | {np.median(ates):.3f} | "

@@ -78,7 +78,7 @@ def test_reset_starts_again_at_the_origin(street):
 
 
 def test_scale_policies():
-    from epigraph_vo.odometry.scale import GroundHeight
+    from epigraph_vo.odometry.road_plane import GroundHeight
 
     regressed = ScalePolicy("regressed", 10.0, 1.65, 2.0)
     assert regressed.length(0.1) == pytest.approx(1.0)  # no measurement yet: the prior speed
@@ -97,7 +97,8 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     """8 m/s measured surely; 8.5 m/s a frame later moves the speed by the Kalman gain: much when
     that fit is as sure as the filter, little when it is ten times less sure. 30 m/s, far outside
     the filter's sigma, is refused three times and taken the fourth: the motion did change."""
-    from epigraph_vo.odometry.scale import GATE_SIGMAS, MAX_REFUSED, GroundHeight
+    from epigraph_vo.odometry.road_plane import GroundHeight
+    from epigraph_vo.odometry.scale import GATE_SIGMAS, MAX_REFUSED
 
     def filtered(rel_sigma_second):
         f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
@@ -144,7 +145,7 @@ def _road_pair(rng, n_road=300, n_clutter=150, clutter_top=1.0, noise_px=0.0, fo
 def test_ground_height_recovers_the_road_below_a_pitched_camera(method):
     """With the unit-length translation the road is 1.65 / 1.2 below the camera (distance:
     rotation-free), whichever way it is fitted."""
-    from epigraph_vo.odometry.scale import ground_height_unit
+    from epigraph_vo.odometry.road_plane import ground_height_unit
 
     x1, x2, R, t, true = _road_pair(np.random.default_rng(0))
     fit = ground_height_unit(x1, x2, R, t, method=method, focal_px=370.0)
@@ -156,7 +157,7 @@ def test_ground_height_recovers_the_road_below_a_pitched_camera(method):
 def test_where_no_plane_holds_to_a_pixel_the_triangulated_fit_answers():
     """A pixel of noise seen at a focal length of 10^5 px is 300 px of image-2 residual: no
     inverse-depth plane has 20 inliers, and the triangulated fit gives the height instead."""
-    from epigraph_vo.odometry.scale import ground_height_unit
+    from epigraph_vo.odometry.road_plane import ground_height_unit
 
     x1, x2, R, t, true = _road_pair(np.random.default_rng(1), noise_px=1.0)
     fit = ground_height_unit(x1, x2, R, t, focal_px=370.0 * 300)
@@ -168,7 +169,7 @@ def test_the_road_fit_sigma_grows_with_the_pixel_noise_and_bounds_its_error():
     """The speed filter weighs each road fit by its own sigma, so that sigma must follow the fit's
     real error: 4x the keypoint noise gives more than twice the sigma, and at SIFT's half pixel
     every one of 40 draws errs by less than 3 of its sigmas (inflated by GROUND_SIGMA_GAIN)."""
-    from epigraph_vo.odometry.scale import ground_height_unit
+    from epigraph_vo.odometry.road_plane import ground_height_unit
 
     def fits(noise_px):
         out = []
@@ -221,7 +222,7 @@ def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
     triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free
     exactly and to a few per cent with half a pixel of noise; too few shared points give None."""
     from epigraph_vo.geometry import invert, make_pose, normalize_points, so3_exp
-    from epigraph_vo.odometry.scale import relative_length
+    from epigraph_vo.odometry.landmark_scale import relative_length
     from epigraph_vo.odometry.visual_odometry import _landmarks
 
     rng = np.random.default_rng(3)

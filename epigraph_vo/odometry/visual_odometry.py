@@ -287,7 +287,8 @@ class VisualOdometry:
         if self.scale.policy == "ground_plane":
             from epigraph_vo.geometry import normalize_points
             from epigraph_vo.geometry.camera import mean_focal
-            from epigraph_vo.odometry.scale import ground_height_unit, relative_length
+            from epigraph_vo.odometry.landmark_scale import relative_length
+            from epigraph_vo.odometry.road_plane import ground_height_unit
 
             x1 = normalize_points(matches.kpts0[inl], K0)
             x2 = normalize_points(matches.kpts1[inl], K1)
@@ -405,7 +406,7 @@ def _landmarks(kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray, kpts0: np.ndar
                length: float) -> tuple[np.ndarray, np.ndarray]:
     """A new keyframe's landmarks: its inlier keypoints and their depths in metres in its camera."""
     from epigraph_vo.geometry import normalize_points
-    from epigraph_vo.odometry.scale import triangulated_depths
+    from epigraph_vo.odometry.landmark_scale import triangulated_depths
 
     x1, x2 = normalize_points(kpts0, K0), normalize_points(kpts1, K1)
     t = np.asarray(estimate.t, dtype=float)
