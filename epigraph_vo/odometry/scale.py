@@ -14,8 +14,9 @@ class ScalePolicy:
     """The length in metres of the translation between a keyframe and a frame ``dt`` seconds later.
 
     - ``regressed``: the magnitude the network regresses (the paper's).
-    - ``ground_plane``: the road seen in both images, triangulated with a unit baseline, must lie
-      ``camera_height_m`` below the camera (the classical monocular car-VO scale cue).
+    - ``ground_plane``: the road seen in both images, fitted with a unit baseline, must lie
+      ``camera_height_m`` below the camera (the classical monocular car-VO scale cue); where no
+      road is fitted, the keyframe's landmarks give the length (``landmark_scale``).
     - ``constant_speed``: ``speed_prior_mps * dt``.
     - ``external``: the latest speed given to :meth:`set_external_speed` (wheel odometry, GNSS).
 
@@ -25,7 +26,7 @@ class ScalePolicy:
     sure one much, and a measurement more than ``GATE_SIGMAS`` off is refused (after
     ``MAX_REFUSED`` refusals in a row the filter restarts from the next one: the motion did
     change). When a policy has no measurement for a frame (a classical solver under
-    ``regressed``, too little road under ``ground_plane``, no external speed yet) the filtered
+    ``regressed``, neither road nor landmarks under ``ground_plane``, no external speed yet) the filtered
     speed carries on, and before any measurement the prior speed.
     """
 
