@@ -26,8 +26,8 @@ class ScalePolicy:
     sure one much, and a measurement more than ``GATE_SIGMAS`` off is refused (after
     ``MAX_REFUSED`` refusals in a row the filter restarts from the next one: the motion did
     change). When a policy has no measurement for a frame (a classical solver under
-    ``regressed``, neither road nor landmarks under ``ground_plane``, no external speed yet) the filtered
-    speed carries on, and before any measurement the prior speed.
+    ``regressed``, neither road nor landmarks under ``ground_plane``, no external speed yet) the
+    filtered speed carries on, and before any measurement the prior speed.
     """
 
     def __init__(self, policy: str, speed_prior_mps: float, camera_height_m: float,
@@ -54,9 +54,10 @@ class ScalePolicy:
     def length(self, dt: float, stamp: float | None = None, regressed: float | None = None,
                ground: GroundHeight | None = None,
                relative: tuple[float, float] | None = None) -> float:
-        """Metres travelled in ``dt`` s up to ``stamp`` (s; None: the filter is not moved in time);
-        ``ground``: the road's height from :func:`~epigraph_vo.odometry.road_plane.ground_height_unit`; ``relative``: the length and
-        its relative 1-sigma from the keyframe's landmarks (:func:`~epigraph_vo.odometry.landmark_scale.relative_length`), which
+        """Metres travelled in ``dt`` s up to ``stamp`` (s; None: the filter is not moved in time).
+
+        ground: the road's height (``road_plane.ground_height_unit``); relative: the length and its
+        relative 1-sigma from the keyframe's landmarks (``landmark_scale.relative_length``), which
         ``ground_plane`` measures with where the road gives nothing."""
         dt = max(float(dt), 0.0)
         measured, rel_sigma = None, None
