@@ -243,7 +243,7 @@ def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
 
     for noise, tol in ((0.0, 1e-6), (0.5, 0.05)):
         a, b, f = pixels(poses[0], noise), pixels(poses[1], noise), pixels(poses[2], noise)
-        landmarks = _landmarks(b, K, K, a, Estimate(poses[0], poses[1]), np.linalg.norm(poses[1][:3, 3]))
+        landmarks = _landmarks(a, b, K, K, Estimate(poses[0], poses[1]), np.linalg.norm(poses[1][:3, 3]))
         B = Estimate(poses[1], poses[2])
         x1, x2 = normalize_points(b, K), normalize_points(f, K)
         length, sigma = relative_length(landmarks, b, x1, x2, B.R, B.t)

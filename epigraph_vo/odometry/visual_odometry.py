@@ -247,8 +247,8 @@ class VisualOdometry:
         is_kf = retry or self.policy.is_keyframe(parallax, n_inliers, kf.n_inliers,
                                                  self._frame_id - kf.frame_id)
         current = Keyframe(self._frame_id, stamp, image, K, T, cov, n_inliers)
-        if is_kf and length > 0 and self.config.odometry.landmark_scale:
-            current.landmarks = _landmarks(matches.kpts1[inl], kf.K, K, matches.kpts0[inl], estimate, length)
+        if is_kf and length > 0 and self._uses_landmarks():
+            current.landmarks = _landmarks(matches.kpts0[inl], matches.kpts1[inl], kf.K, K, estimate, length)
         if is_kf:
             self._add_keyframe(current)
             if self.mapper is not None and retry:  # no keyframe pair to bundle-adjust: restart
@@ -295,9 +295,13 @@ class VisualOdometry:
             height = ground_height_unit(x1, x2, estimate.R, estimate.t, rng=np.random.default_rng(self._frame_id),
                                         method=self.config.odometry.ground_estimator,
                                         focal_px=mean_focal(K0, K1))
-            if height is None and landmarks is not None and self.config.odometry.landmark_scale:
+            if height is None and landmarks is not None and self._uses_landmarks():
                 relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
         return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height, relative=relative)
+
+    def _uses_landmarks(self) -> bool:
+        """Only ``ground_plane`` falls back on the keyframes' landmarks: no other policy needs them."""
+        return self.scale.policy == "ground_plane" and self.config.odometry.landmark_scale
 
     def _adopt_prefetched(self, frame) -> None:
         """Hand the features ``prefetch`` computed for this frame to the matcher's cache; the
@@ -402,7 +406,7 @@ def overlapped(vo: VisualOdometry, frames: Iterable) -> Iterator:
         yield vo.process(frame)
 
 
-def _landmarks(kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray, kpts0: np.ndarray, estimate,
+def _landmarks(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndarray, estimate,
                length: float) -> tuple[np.ndarray, np.ndarray]:
     """A new keyframe's landmarks: its inlier keypoints and their depths in metres in its camera."""
     from epigraph_vo.geometry import normalize_points
