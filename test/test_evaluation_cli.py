@@ -14,7 +14,7 @@ from epigraph_vo.evaluation import apply_sim3, read_kitti, write_kitti, write_tu
 from epigraph_vo.geometry import make_pose, so3_exp
 
 JSON_KEYS = {"ate_rmse", "ape_t_mean", "ape_r_mean", "rpe_t_rmse", "rpe_r_rmse", "dte_mean",
-             "dre_mean", "kitti_t_rel", "kitti_r_rel", "length_m", "n_poses"}
+             "dre_mean", "kitti_t_rel", "kitti_r_rel", "scale_ratio", "length_m", "n_poses"}
 
 
 @pytest.fixture

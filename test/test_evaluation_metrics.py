@@ -96,6 +96,17 @@ def test_se3_alignment_keeps_the_scale_error():
     assert evaluate(gt, doubled, "scale").to_dict()["ate_rmse"] == pytest.approx(0.0, abs=1e-9)
 
 
+def test_scale_ratio_is_the_raw_path_length_over_the_true_one_under_every_alignment():
+    rng = np.random.default_rng(5)
+    gt = random_trajectory(rng)
+    short = apply_sim3(gt, 0.7, *random_sim3(rng)[1:])
+    for mode in ALIGN_MODES:
+        assert evaluate(gt, short, mode).to_dict()["scale_ratio"] == pytest.approx(0.7, rel=1e-9), mode
+    assert evaluate(gt, short, "sim3").to_dict()["ate_rmse"] == pytest.approx(0.0, abs=1e-6)
+    still = np.repeat(gt[:1], 5, axis=0)
+    assert evaluate(still, still, "none").to_dict()["scale_ratio"] is None
+
+
 def test_collinear_positions_cannot_be_aligned():
     line = np.stack([make_pose(np.eye(3), [0.0, 0.0, float(i)]) for i in range(10)])
     with pytest.raises(AlignmentError, match="degenerate"):

@@ -45,7 +45,7 @@ def test_report_has_every_solver_at_every_spacing(suite_run):
         assert row["n_frames"] == (12 if spacing == 0.1 else 6)  # every d-th frame
         assert row["n_lost"] == 0
         assert set(row["metrics"]) >= {"ate_rmse", "ape_t_mean", "dte_mean", "dre_mean",
-                                       "kitti_t_rel", "kitti_r_rel"}
+                                       "kitti_t_rel", "kitti_r_rel", "scale_ratio"}
         assert row["metrics"]["kitti_t_rel"] is None  # 11 m is shorter than KITTI's 100 m segments
         assert row["runtime_ms"]["preprocessing"] <= row["runtime_ms"]["total"]
         assert row["runtime_ms"]["network"] is None and row["runtime_ms"]["solver"] > 0

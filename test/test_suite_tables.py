@@ -43,7 +43,7 @@ def test_ba_profile_table_has_each_stage():
     assert profile["window_ms"]["n"] == 3 and profile["window_ms"]["median"] == 20.0
     assert profile["jacobian_ms"] == {"n": 0}
     row = {"metrics": dict.fromkeys(("ate_rmse", "ape_t_mean", "ape_r_mean", "dte_mean", "dre_mean",
-                                     "kitti_t_rel", "kitti_r_rel"), 1.0), "n_lost": 0}
+                                     "kitti_t_rel", "kitti_r_rel", "scale_ratio"), 1.0), "n_lost": 0}
     md = ba_section({"label": "magsac", "spacing_s": 0.1, "profile_ms": profile,
                      "with_ba": row, "without_ba": row})
     assert "| window | 3 | 20.00 | 20.00 |" in md and "| Jacobians | 0 | n/a |" in md

@@ -9,7 +9,7 @@ ACCURACY = (  # (column, metrics key, format)
     ("ATE [m]", "ate_rmse", ".3f"), ("APE t [m]", "ape_t_mean", ".3f"),
     ("APE r [deg]", "ape_r_mean", ".2f"), ("DTE [deg]", "dte_mean", ".2f"),
     ("DRE [deg]", "dre_mean", ".3f"), ("t_rel [%]", "kitti_t_rel", ".2f"),
-    ("r_rel [deg/100 m]", "kitti_r_rel", ".3f"),
+    ("r_rel [deg/100 m]", "kitti_r_rel", ".3f"), ("scale, raw/true", "scale_ratio", ".3f"),
 )
 RUNTIME = (  # (column, runtime_ms key)
     ("preprocessing (matching + graph, or flow)", "preprocessing"), ("matching", "matching"),

@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 
 ALIGN = "sim3"  # monocular: scale is unobservable, so estimates are Sim(3)-aligned before scoring
 METRIC_KEYS = ("ate_rmse", "ape_t_mean", "ape_r_mean", "dte_mean", "dre_mean", "kitti_t_rel",
-               "kitti_r_rel", "length_m", "n_poses")
+               "kitti_r_rel", "scale_ratio", "length_m", "n_poses")
 BA_STAGES = ("window_ms", "residual_ms", "jacobian_ms")
 MIN_FRAMES = 3  # a Sim(3) alignment needs three positions that are not on one line
 MODEL_METHODS = ("network", "regressor")  # solver.method values whose rows name a model

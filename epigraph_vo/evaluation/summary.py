@@ -37,6 +37,7 @@ class EvaluationResult:
     dte: np.ndarray
     kitti_t_rel: float  # % of distance, devkit segments 100-800 m; NaN when shorter than 100 m
     kitti_r_rel: float  # deg / 100 m
+    scale_ratio: float  # path length of the estimate before alignment over the true one; NaN if no motion
 
     @property
     def length_m(self) -> float:
@@ -49,7 +50,8 @@ class EvaluationResult:
             "ape_r_mean": np.mean(self.ape_r), "rpe_t_rmse": rms(self.rpe_t),
             "rpe_r_rmse": rms(self.rpe_r), "dte_mean": _nanmean(self.dte),
             "dre_mean": np.mean(self.dre), "kitti_t_rel": self.kitti_t_rel,
-            "kitti_r_rel": self.kitti_r_rel, "length_m": self.length_m,
+            "kitti_r_rel": self.kitti_r_rel, "scale_ratio": self.scale_ratio,
+            "length_m": self.length_m,
         }
         out: dict[str, float | int | None] = {k: _finite_or_none(v) for k, v in values.items()}
         out["n_poses"] = len(self.gt)
@@ -76,6 +78,7 @@ _ROWS = (  # (label with unit, JSON key, number format)
     ("DRE mean [deg]", "dre_mean", ".4f"),
     ("KITTI t_rel [%]", "kitti_t_rel", ".3f"),
     ("KITTI r_rel [deg/100 m]", "kitti_r_rel", ".4f"),
+    ("path length ratio, raw / true", "scale_ratio", ".3f"),
     ("length [m]", "length_m", ".1f"),
     ("poses", "n_poses", "d"),
 )
@@ -95,7 +98,9 @@ def evaluate(gt: np.ndarray, est: np.ndarray, align: str) -> EvaluationResult:
     """Score ``est`` against ``gt`` (both ``[N, 4, 4]`` ``T_w_c``, frame i with frame i).
 
     ``align`` (none | se3 | sim3 | scale) is applied to ``est`` before every metric, the KITTI
-    metric included; DRE/DTE are unaffected by se3/sim3 (relative poses are frame-free).
+    metric included; DRE/DTE are unaffected by se3/sim3 (relative poses are frame-free). The
+    exception is ``scale_ratio``, the unaligned estimate's path length over the true one: 1 where
+    the odometry's metres are right, which a Sim(3)-aligned ATE cannot tell.
     """
     gt, est = np.asarray(gt, dtype=float), np.asarray(est, dtype=float)
     if len(gt) != len(est):
@@ -107,5 +112,7 @@ def evaluate(gt: np.ndarray, est: np.ndarray, align: str) -> EvaluationResult:
     rpe_t, rpe_r = rpe(gt, aligned)
     dre, dte = pair_errors(gt, aligned)
     kitti = kitti_odometry_error(gt, aligned)
+    true_length = distances(gt)[-1]
+    scale_ratio = distances(est)[-1] / true_length if true_length > 0 else float("nan")
     return EvaluationResult(align, gt, aligned, distances(gt), ape_t, ape_r, rpe_t, rpe_r,
-                            dre, dte, kitti.t_rel, kitti.r_rel)
+                            dre, dte, kitti.t_rel, kitti.r_rel, scale_ratio)
