@@ -148,10 +148,40 @@ def test_ground_height_recovers_the_road_below_a_pitched_camera(method):
     from epigraph_vo.odometry.road_plane import ground_height_unit
 
     x1, x2, R, t, true = _road_pair(np.random.default_rng(0))
-    fit = ground_height_unit(x1, x2, R, t, method=method, focal_px=370.0)
+    fit = ground_height_unit(x1, x2, R, t, min_y=0.02, method=method, focal_px=370.0)
     assert fit.height == pytest.approx(true, rel=1e-3)
     assert 0 <= fit.rel_sigma < 1e-3 and fit.method == method  # noise-free: the fit is sure of it
-    assert ground_height_unit(x1[:5], x2[:5], R, t, method=method) is None  # too few points
+    assert ground_height_unit(x1[:5], x2[:5], R, t, min_y=0.02, method=method) is None  # too few points
+
+
+@pytest.mark.parametrize("method", ["inverse_depth", "triangulated"])
+def test_ground_min_y_keeps_a_level_band_near_the_horizon_out_of_the_road_fit(method):
+    """Far kerbs and car sills 0.45 m above the road (15-60 m ahead, just below the horizon)
+    outnumber the near road 4 to 1. With ``odometry.ground_min_y: 0.1`` only the near road is a
+    candidate and the fit finds it (with the band alone, none); with the default 0.02 the band
+    wins, as it did on 640x192 renders whose road texture is not matched."""
+    from epigraph_vo.geometry import invert, make_pose, so3_exp
+    from epigraph_vo.odometry.road_plane import ground_height_unit
+
+    rng = np.random.default_rng(4)
+    road = np.column_stack([rng.uniform(-4, 4, 60), np.full(60, 1.65), rng.uniform(4, 15, 60)])
+    band = np.column_stack([rng.uniform(-10, 10, 240), np.full(240, 1.2), rng.uniform(15, 60, 240)])
+    T21 = invert(make_pose(so3_exp([0, np.radians(1.0), 0]), [0.05, 0.0, 1.2]))
+    R, baseline = T21[:3, :3], np.linalg.norm(T21[:3, 3])
+    t = T21[:3, 3] / baseline
+
+    def seen(X1):
+        X2 = X1 @ R.T + T21[:3, 3]
+        return X1 / X1[:, 2:3], X2 / X2[:, 2:3]
+
+    assert np.all((band[:, 1] / band[:, 2]) < 0.1)  # the band is all near the horizon
+    x1, x2 = seen(np.vstack([road, band]))
+    near = ground_height_unit(x1, x2, R, t, min_y=0.1, method=method, focal_px=370.0)
+    assert near.height == pytest.approx(1.65 / baseline, rel=1e-3)
+    wide = ground_height_unit(x1, x2, R, t, min_y=0.02, method=method, focal_px=370.0)
+    assert wide.height == pytest.approx(1.2 / baseline, rel=1e-3)  # the band's plane
+    x1, x2 = seen(band)
+    assert ground_height_unit(x1, x2, R, t, min_y=0.1, method=method, focal_px=370.0) is None
 
 
 def test_where_no_plane_holds_to_a_pixel_the_triangulated_fit_answers():
@@ -160,7 +190,7 @@ def test_where_no_plane_holds_to_a_pixel_the_triangulated_fit_answers():
     from epigraph_vo.odometry.road_plane import ground_height_unit
 
     x1, x2, R, t, true = _road_pair(np.random.default_rng(1), noise_px=1.0)
-    fit = ground_height_unit(x1, x2, R, t, focal_px=370.0 * 300)
+    fit = ground_height_unit(x1, x2, R, t, min_y=0.02, focal_px=370.0 * 300)
     assert fit.method == "triangulated"
     assert fit.height == pytest.approx(true, rel=0.3)
 
@@ -175,7 +205,7 @@ def test_the_road_fit_sigma_grows_with_the_pixel_noise_and_bounds_its_error():
         out = []
         for seed in range(40):
             x1, x2, R, t, true = _road_pair(np.random.default_rng(seed), noise_px=noise_px)
-            fit = ground_height_unit(x1, x2, R, t, rng=np.random.default_rng(seed), focal_px=370.0)
+            fit = ground_height_unit(x1, x2, R, t, min_y=0.02, rng=np.random.default_rng(seed), focal_px=370.0)
             out.append((abs(np.log(fit.height / true)), fit.rel_sigma))
         return np.array(out)
 

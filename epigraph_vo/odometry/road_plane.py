@@ -29,14 +29,14 @@ class GroundHeight(NamedTuple):
     method: str = "inverse_depth"
 
 
-def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndarray,
-                       rng: np.random.Generator | None = None, min_points: int = 20,
+def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndarray, *,
+                       min_y: float, rng: np.random.Generator | None = None, min_points: int = 20,
                        method: str = "inverse_depth", focal_px: float = 500.0) -> GroundHeight | None:
     """Distance of the road plane below camera 1, in units of ``|t| = 1``, with its relative
     1-sigma, or None.
 
     x1, x2: ``[N, 3]`` normalized inlier points; ``X_2 = R X_1 + t``. Points below the horizon
-    (``y > 0``, camera y down) are triangulated; a 3-point RANSAC finds the plane whose normal is
+    (``y > min_y``, camera y down: ``odometry.ground_min_y``) are triangulated; a 3-point RANSAC finds the plane whose normal is
     within ``GROUND_MAX_TILT_DEG`` of the down axis with the most support, refined by least squares.
 
     - ``inverse_depth`` (the default): the plane ``m . X = 1`` (``m = n / d``) is linear in each
@@ -55,11 +55,11 @@ def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndar
     rng = rng or np.random.default_rng(0)
     z1, z2 = triangulate_depths(R, t, x1, x2)
     if method == "inverse_depth":
-        fit = _height_from_inverse_depth(x1, x2, R, t, z1, rng, min_points, focal_px)
+        fit = _height_from_inverse_depth(x1, x2, R, t, z1, rng, min_points, focal_px, min_y)
         if fit is not None:
             return fit
     X = x1 * z1[:, None]
-    keep = (z1 > 0) & (z2 > 0) & (x1[:, 1] > 0.02)
+    keep = (z1 > 0) & (z2 > 0) & (x1[:, 1] > min_y)
     X = X[keep]
     if len(X) < min_points:
         return None
@@ -84,11 +84,11 @@ def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndar
 
 
 def _height_from_inverse_depth(x1, x2, R, t, z1, rng, min_points: int,
-                               focal_px: float) -> GroundHeight | None:
+                               focal_px: float, min_y: float) -> GroundHeight | None:
     """The inverse-depth plane fit of :func:`ground_height_unit`."""
     x1 = np.asarray(x1, dtype=float)
     x2 = np.asarray(x2, dtype=float)
-    keep = (x1[:, 1] > 0.02) & np.isfinite(z1) & (np.abs(z1) > 1e-9)
+    keep = (x1[:, 1] > min_y) & np.isfinite(z1) & (np.abs(z1) > 1e-9)
     if np.count_nonzero(keep) < min_points:
         return None
     x1, x2, rho = x1[keep], x2[keep], 1.0 / z1[keep]

@@ -294,6 +294,7 @@ class VisualOdometry:
             x2 = normalize_points(matches.kpts1[inl], K1)
             height = ground_height_unit(x1, x2, estimate.R, estimate.t, rng=np.random.default_rng(self._frame_id),
                                         method=self.config.odometry.ground_estimator,
+                                        min_y=self.config.odometry.ground_min_y,
                                         focal_px=mean_focal(K0, K1))
             if height is None and landmarks is not None and self._uses_landmarks():
                 relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
