@@ -46,7 +46,11 @@ def main(argv=None) -> int:
     seq = Path(args.sequence)
     min_ys = [float(v) for v in args.min_y.split(",")]
     offsets = [int(v) for v in args.offsets.split(",")]
-    poses = np.loadtxt(seq.parent.parent / "poses" / f"{seq.name}.txt").reshape(-1, 3, 4)
+    gt_path = seq.parent.parent / "poses" / f"{seq.name}.txt"
+    if not gt_path.is_file() or not (seq / "calib.txt").is_file():
+        print(f"bench_road_fit: {seq}: no ground truth ({gt_path}) or no calib.txt", file=sys.stderr)
+        return 2
+    poses = np.loadtxt(gt_path).reshape(-1, 3, 4)
     T = np.tile(np.eye(4), (len(poses), 1, 1))
     T[:, :3] = poses
     K = read_calib(seq / "calib.txt")["P0"][:, :3]
