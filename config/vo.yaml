@@ -58,9 +58,10 @@
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)
       ground_estimator: inverse_depth  # ground_plane: how the road is fitted: inverse_depth (a plane in inverse depth, residuals in pixels) | triangulated (a plane through the 3-D points)
-      ground_min_y: 0.02  # ground_plane: road candidates lie this far below the optical axis or more (normalized image y; 0.1 is the road within 16.5 m of a camera 1.65 m up). 0.1 keeps far kerbs and car sills out of the fit, so the metres are right where the near road is matched; 0.02 also fits at highway speed, where the near road is not (docs/BENCHMARKS.md)
+      ground_min_y: 0.1  # ground_plane: road candidates lie this far below the optical axis or more (normalized image y; 0.1: the road within 16.5 m of a camera 1.65 m up). Nearer the horizon, kerbs and car sills outnumber the road and the fit takes their plane
       landmark_scale: true  # ground_plane: where no road is fitted, take the length from the points this pair shares with the keyframe's own pair
       speed_accel_mps2: 4.0  # regressed and ground_plane: the speed filter lets the speed change by this much per second, 1-sigma, m/s^2 (a car 2-5; a hand-held or flying camera more)
+      speed_accel_time_s: 1.0  # regressed and ground_plane: an acceleration persists about this long in the speed filter (s; 0: none is kept, the speed is a random walk), so the speed does not lag a steady acceleration
       sigma_rot_deg: 0.5  # 1-sigma rotation noise of a relative pose with 100 inliers
       sigma_trans_rel: 0.1  # 1-sigma translation noise, as a fraction of the step length
       lost_sigma: 1000.0  # 1-sigma (m, rad) reported while tracking is lost

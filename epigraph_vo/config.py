@@ -234,17 +234,19 @@ class OdometryConfig:
                                   "inverse_depth (a plane in inverse depth, residuals in pixels) | "
                                   "triangulated (a plane through the 3-D points)",
                                   choices=("inverse_depth", "triangulated"))
-    ground_min_y: float = param(0.02, "ground_plane: road candidates lie this far below the optical "
-                                "axis or more (normalized image y; 0.1 is the road within 16.5 m of a "
-                                "camera 1.65 m up). 0.1 keeps far kerbs and car sills out of the fit, "
-                                "so the metres are right where the near road is matched; 0.02 also "
-                                "fits at highway speed, where the near road is not (docs/BENCHMARKS.md)",
-                                ge=0.0, lt=1.0)
+    ground_min_y: float = param(0.1, "ground_plane: road candidates lie this far below the optical "
+                                "axis or more (normalized image y; 0.1: the road within 16.5 m of a "
+                                "camera 1.65 m up). Nearer the horizon, kerbs and car sills outnumber "
+                                "the road and the fit takes their plane", ge=0.0, lt=1.0)
     landmark_scale: bool = param(True, "ground_plane: where no road is fitted, take the length from "
                                  "the points this pair shares with the keyframe's own pair")
     speed_accel_mps2: float = param(4.0, "regressed and ground_plane: the speed filter lets the "
                                     "speed change by this much per second, 1-sigma, m/s^2 (a car "
                                     "2-5; a hand-held or flying camera more)", gt=0.0)
+    speed_accel_time_s: float = param(1.0, "regressed and ground_plane: an acceleration persists "
+                                      "about this long in the speed filter (s; 0: none is kept, the "
+                                      "speed is a random walk), so the speed does not lag a steady "
+                                      "acceleration", ge=0.0)
     sigma_rot_deg: float = param(0.5, "1-sigma rotation noise of a relative pose with 100 inliers",
                                  gt=0.0)
     sigma_trans_rel: float = param(0.1, "1-sigma translation noise, as a fraction of the step length",

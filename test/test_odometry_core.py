@@ -80,16 +80,16 @@ def test_reset_starts_again_at_the_origin(street):
 def test_scale_policies():
     from epigraph_vo.odometry.road_plane import GroundHeight
 
-    regressed = ScalePolicy("regressed", 10.0, 1.65, 2.0)
+    regressed = ScalePolicy("regressed", 10.0, 1.65, 2.0, 0.0)
     assert regressed.length(0.1) == pytest.approx(1.0)  # no measurement yet: the prior speed
     assert regressed.length(0.1, 0.1, regressed=2.5) == 2.5  # the first measurement is taken whole
     assert regressed.length(0.2, 0.2) == pytest.approx(5.0)  # then the filtered speed, 25 m/s
-    assert ScalePolicy("constant_speed", 8.0, 1.65, 2.0).length(0.5, regressed=2.5) == pytest.approx(4.0)
-    ext = ScalePolicy("external", 8.0, 1.65, 2.0)
+    assert ScalePolicy("constant_speed", 8.0, 1.65, 2.0, 0.0).length(0.5, regressed=2.5) == pytest.approx(4.0)
+    ext = ScalePolicy("external", 8.0, 1.65, 2.0, 0.0)
     assert ext.length(0.5) == pytest.approx(4.0)
     ext.set_external_speed(-3.0)
     assert ext.length(0.5) == pytest.approx(1.5)
-    ground = ScalePolicy("ground_plane", 10.0, camera_height_m=1.65, speed_accel_mps2=2.0)
+    ground = ScalePolicy("ground_plane", 10.0, camera_height_m=1.65, speed_accel_mps2=2.0, speed_accel_time_s=0.0)
     assert ground.length(0.1, 0.1, ground=GroundHeight(1.65 / 0.8, 0.01)) == pytest.approx(0.8)
 
 
@@ -101,7 +101,8 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     from epigraph_vo.odometry.scale import GATE_SIGMAS, MAX_REFUSED
 
     def filtered(rel_sigma_second):
-        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
+        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0,
+                        speed_accel_time_s=0.0)
         f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.035))  # 8 m/s, sigma 0.28 m/s
         f.length(0.1, 0.1, ground=GroundHeight(1.0 / 0.85, rel_sigma_second))  # 8.5 m/s
         return f.speed
@@ -111,7 +112,8 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     assert filtered(0.035) == pytest.approx(8.0 + 0.5 * var0 / (var0 + sure))
     assert 8.0 < filtered(0.35) < 8.05 < 8.2 < filtered(0.035)
 
-    f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0)
+    f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0,
+                    speed_accel_time_s=0.0)
     f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.035))
     wild = GroundHeight(1.0 / 3.0, 0.035)  # 30 m/s, about 20 of the filter's sigmas
     assert (22.0 / np.sqrt(var0 + sure)) > GATE_SIGMAS
@@ -120,6 +122,40 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     assert f.length(0.1, 0.1 * (MAX_REFUSED + 1), ground=wild) == pytest.approx(3.0)
     f.reset()
     assert f.speed == 10.0  # the prior again
+
+
+def test_the_speed_filter_keeps_an_acceleration_for_speed_accel_time_s():
+    """Road fits of a car accelerating at 3 m/s^2 from 12 m/s (1-sigma 5 %, every 0.1 s for 5 s),
+    then none (the road out of reach at speed); 20 noise draws. A random-walk speed (time 0) lags
+    the acceleration and coasts at that lag; with an acceleration kept for 1 s the mean lag is a
+    fraction of it, and once the fits stop the speed goes on by at most the acceleration times 1 s."""
+    from epigraph_vo.odometry.road_plane import GroundHeight
+
+    def run(tau, seed):
+        noise = np.random.default_rng(seed).normal(0.0, 0.05, 50)
+        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=4.0,
+                        speed_accel_time_s=tau)
+        for k in range(50):
+            v = 12.0 + 3.0 * 0.1 * k
+            f.length(0.1, 0.1 * k, ground=GroundHeight(1.0 / (v * 0.1 * (1 + noise[k])), 0.05))
+        at_last_fit = f.speed
+        for k in range(50, 100):  # coasting: no measurement
+            f.length(0.1, 0.1 * k)
+        return at_last_fit, f.speed
+
+    true_last = 12.0 + 3.0 * 4.9
+    walk = np.array([run(0.0, seed) for seed in range(20)])
+    kept = np.array([run(1.0, seed) for seed in range(20)])
+    lag_walk, lag_kept = true_last - walk[:, 0].mean(), true_last - kept[:, 0].mean()
+    assert lag_walk > 0.5 and abs(lag_kept) < 0.5 * lag_walk
+    np.testing.assert_allclose(walk[:, 1], walk[:, 0])  # a random walk coasts at its last speed
+    gained = kept[:, 1] - kept[:, 0]
+    assert np.all(np.abs(gained) < 4.0 * 1.0) and gained.mean() > 0  # it was accelerating
+
+    f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=4.0, speed_accel_time_s=5.0)
+    for k in range(20):  # braking at 5 m/s^2 from 4 m/s, then no fit: the speed stops at 0
+        f.length(0.1, 0.1 * k, ground=GroundHeight(1.0 / (max(4.0 - 0.5 * k, 0.5) * 0.1), 0.02))
+    assert all(f.length(0.1, 2.0 + 0.1 * k) >= 0.0 for k in range(100)) and f.speed == 0.0
 
 
 def _road_pair(rng, n_road=300, n_clutter=150, clutter_top=1.0, noise_px=0.0, focal=370.0):

@@ -2,6 +2,10 @@
 filter that fuses their measurements (the road: ``road_plane``; shared points: ``landmark_scale``)."""
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from epigraph_vo.odometry.road_plane import GroundHeight
 
 MEASURED_REL_SIGMA_MIN = 0.02  # no length measurement is trusted to better than this share
@@ -21,29 +25,35 @@ class ScalePolicy:
     - ``external``: the latest speed given to :meth:`set_external_speed` (wheel odometry, GNSS).
 
     ``regressed`` and ``ground_plane`` measure a speed (the length over ``dt``) with a 1-sigma of
-    its own, and a Kalman filter on the speed fuses them: between frames the speed may change
-    by ``speed_accel_mps2`` per second (1-sigma), so a noisy road fit moves it little and a
-    sure one much, and a measurement more than ``GATE_SIGMAS`` off is refused (after
+    its own, and a Kalman filter on the speed and the acceleration fuses them: between frames the
+    speed may change by ``speed_accel_mps2`` per second (1-sigma), so a noisy road fit moves it
+    little and a sure one much, and a measurement more than ``GATE_SIGMAS`` off is refused (after
     ``MAX_REFUSED`` refusals in a row the filter restarts from the next one: the motion did
-    change). When a policy has no measurement for a frame (a classical solver under
-    ``regressed``, neither road nor landmarks under ``ground_plane``, no external speed yet) the
-    filtered speed carries on, and before any measurement the prior speed.
+    change). An acceleration persists for about ``speed_accel_time_s`` (a first-order Markov
+    acceleration, Singer 1970; 0: none is kept, the speed is a random walk): so the filter does
+    not lag a steady acceleration, and where the measurements stop during one (the road out of
+    reach at speed) the speed goes on by at most that acceleration times that time. When a
+    policy has no measurement for a frame (a classical solver under ``regressed``, neither road
+    nor landmarks under ``ground_plane``, no external speed yet) the filtered speed carries on
+    so, and before any measurement the prior speed.
     """
 
     def __init__(self, policy: str, speed_prior_mps: float, camera_height_m: float,
-                 speed_accel_mps2: float):
+                 speed_accel_mps2: float, speed_accel_time_s: float):
         self.policy = policy
         self.speed_prior_mps = float(speed_prior_mps)
         self.camera_height_m = float(camera_height_m)
         self.speed_accel_mps2 = float(speed_accel_mps2)
+        self.speed_accel_time_s = float(speed_accel_time_s)
         self.reset()
 
     def set_external_speed(self, speed_mps: float) -> None:
-        self._speed, self._var = abs(float(speed_mps)), 0.0
+        self._speed, self._accel, self._cov = abs(float(speed_mps)), 0.0, np.zeros((2, 2))
 
     def reset(self) -> None:
         self._speed: float | None = None  # the filtered (or externally given) speed, m/s
-        self._var = 0.0  # its variance, (m/s)^2
+        self._accel = 0.0  # the filtered acceleration, m/s^2 (0 while speed_accel_time_s is 0)
+        self._cov = np.zeros((2, 2))  # covariance of (speed, acceleration)
         self._stamp: float | None = None  # when it was last predicted to
         self._refused = 0  # measurements refused in a row
 
@@ -80,20 +90,34 @@ class ScalePolicy:
         if stamp is None:
             return
         if self._stamp is not None and self._speed is not None and stamp > self._stamp:
-            self._var += (self.speed_accel_mps2 * (stamp - self._stamp)) ** 2
+            dt, tau, sigma_a = stamp - self._stamp, self.speed_accel_time_s, self.speed_accel_mps2
+            # the speed's own random walk, and an acceleration that decays as exp(-dt / tau)
+            keep = math.exp(-dt / tau) if tau > 0 else 0.0
+            F = np.array([[1.0, tau * (1.0 - keep)], [0.0, keep]])
+            self._speed, self._accel = self._speed + F[0, 1] * self._accel, keep * self._accel
+            if self._speed < 0.0:  # braked to a stop: it does not drive backwards
+                self._speed, self._accel = 0.0, 0.0
+            Q = np.diag([(sigma_a * dt) ** 2, sigma_a ** 2 * (1.0 - keep ** 2) if tau > 0 else 0.0])
+            self._cov = F @ self._cov @ F.T + Q
         self._stamp = stamp if self._stamp is None else max(self._stamp, stamp)
+
+    def _restart(self, speed: float, sigma: float) -> None:
+        accel_var = self.speed_accel_mps2 ** 2 if self.speed_accel_time_s > 0 else 0.0
+        self._speed, self._accel, self._refused = speed, 0.0, 0
+        self._cov = np.diag([sigma ** 2, accel_var])
 
     def _update(self, speed: float, sigma: float) -> None:
         if self._speed is None:
-            self._speed, self._var, self._refused = speed, sigma ** 2, 0
+            self._restart(speed, sigma)
             return
-        innovation, total = speed - self._speed, self._var + sigma ** 2
+        innovation, total = speed - self._speed, self._cov[0, 0] + sigma ** 2
         if innovation ** 2 > GATE_SIGMAS ** 2 * total:
             self._refused += 1
             if self._refused > MAX_REFUSED:
-                self._speed, self._var, self._refused = speed, sigma ** 2, 0
+                self._restart(speed, sigma)
             return
-        gain = self._var / total
-        self._speed += gain * innovation
-        self._var *= 1.0 - gain
+        gain = self._cov[:, 0] / total
+        self._speed += gain[0] * innovation
+        self._accel += gain[1] * innovation
+        self._cov = self._cov - np.outer(gain, self._cov[0])
         self._refused = 0

@@ -79,7 +79,7 @@ class VisualOdometry:
         self.config = config
         # the cheap parts first: a bad value fails before a model is loaded
         self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps, odo.camera_height_m,
-                                 odo.speed_accel_mps2)
+                                 odo.speed_accel_mps2, odo.speed_accel_time_s)
         self.keyframes = KeyframeBuffer(odo.keyframe_buffer)
         self.policy = KeyframePolicy(odo.kf_min_parallax_px, odo.kf_min_inlier_ratio, odo.kf_max_gap)
         self.matcher = matcher if matcher is not None else make_matcher(config.matcher)
