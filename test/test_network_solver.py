@@ -51,8 +51,33 @@ def test_solve_gives_a_pose_with_timings_and_inliers(tmp_path, pair):
     hybrid = network_solver(f"{untrained(tmp_path)}/nullspace")
     est = hybrid.solve(pair.matches, pair.K0, pair.K1)
     assert est.ok and est.scale is not None and est.message.startswith("consensus: ")
-    assert {"consensus", "graph", "network", "pose", "guided", "select"} == set(est.timing_ms)
+    assert {"consensus", "graph", "network", "pose", "refine", "guided", "select"} == set(est.timing_ms)
     assert (est.inliers & pair.inlier).sum() > 0.8 * est.inliers.sum()
+
+
+def test_the_consensus_weighs_the_heads_own_answer_among_its_candidates(tmp_path, pair, monkeypatch):
+    """The stage's candidates hold the head's pose refined under its weights, what the head alone
+    (``@none``) answers: within a degree of it on the same matches (the stage's graph
+    starts from PoseLib's E0, the head alone's from its own), and not the unrefined pose."""
+    from epigraph_vo.solvers.consensus import ConsensusStage
+
+    path = untrained(tmp_path)
+    alone = network_solver(f"{path}/nullspace@none").solve(pair.matches, pair.K0, pair.K1)
+    seen = {}
+    decide = ConsensusStage.decide
+
+    def spy(self, matches, K0, K1, classical, candidates, weights, timing):
+        seen.update({c.source: c for c in candidates})
+        return decide(self, matches, K0, K1, classical, candidates, weights, timing)
+
+    monkeypatch.setattr(ConsensusStage, "decide", spy)
+    assert network_solver(f"{path}/nullspace").solve(pair.matches, pair.K0, pair.K1).ok
+    assert {"nullspace", "nullspace+weighted", "E1"} <= set(seen)
+    from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
+    weighted = seen["nullspace+weighted"]
+    np.testing.assert_allclose(weighted.R @ weighted.R.T, np.eye(3), atol=1e-9)
+    assert dre_deg(alone.R, weighted.R) < 1.0 and dte_deg(alone.t, weighted.t) < 1.0
+    assert dte_deg(seen["nullspace"].t, weighted.t) > 1e-6
 
 
 def test_bad_input_is_a_failure_not_an_exception(tmp_path, pair):

@@ -15,7 +15,8 @@ skips the stage and the network's head answers alone). For one pair
    distrusts are never dropped. (PROSAC ordering by the weights, tried first, does not propose
    the network's motion: PoseLib scores PROSAC's hypotheses by the unweighted MSAC and keeps
    sampling, so it ends at the largest consensus whatever the order.)
-3. the network head's own pose and the second consensus ``E1`` of the graph are candidates too;
+3. the network head's own pose, that pose refined under the network's weights (the answer of
+   ``solver.consensus: none``) and the second consensus ``E1`` of the graph are candidates too;
 4. every candidate is scored on all matches by one robust cost, the Geman-McClure cost of the
    Sampson errors at the kernel scale ``solver.refine_kernel_px`` (a smooth, bounded MSAC),
    each match weighing ``prior + (1 - prior) w_i`` (``solver.consensus_prior``; ``prior = 1``

@@ -207,9 +207,15 @@ class NetworkSolver(RelativePoseSolver):
         return self._estimate(pose, graph, len(matches), timing)
 
     def _consensus(self, pose, out, graph, matches, K0, K1, classical, timing) -> PoseEstimate:
-        """The consensus stage over every match: the classical pose, the head's, the graph's
-        second hypothesis E1 and a PROSAC run in the order of the head's weights compete."""
+        """The consensus stage over every match: the classical pose, the head's, the head's
+        refined under its weights, the graph's second hypothesis E1 and PoseLib guided by the
+        weights compete."""
         candidates = [Candidate(self.head, pose.R, pose.t)]
+        if self.head != "regression" and self.refine_kernel_px > 0:
+            tic = time.perf_counter()
+            weighted = WeightedProblem.of_network(pose, out, graph, K0, K1, self.refine_kernel_px).refined()
+            candidates.append(Candidate(f"{self.head}+weighted", weighted.R, weighted.t))
+            timing["refine"] = ms_since(tic)
         hyp = graph.hypotheses
         if hyp is not None and hyp.ok:
             candidates.append(Candidate("E1", *hyp.poses[1]))
