@@ -54,6 +54,7 @@
       kf_max_gap: 5  # ... or after this many frames since the keyframe
       min_matches: 30  # fewer matches than this means tracking is lost for the frame
       min_inliers: 20  # fewer solver inliers than this means tracking is lost
+      max_rotation_dps: 45.0  # a pair that rotates faster than this (deg/s over the time between its frames) is not believed: it is retried on the previous frame, else lost (a car's sharpest turns are 30-35 deg/s; raise it for a hand-held or flying camera)
       scale_policy: ground_plane  # ground_plane | regressed (network) | constant_speed | external
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)

@@ -223,6 +223,10 @@ class OdometryConfig:
     kf_max_gap: int = param(5, "... or after this many frames since the keyframe", ge=1)
     min_matches: int = param(30, "fewer matches than this means tracking is lost for the frame", ge=5)
     min_inliers: int = param(20, "fewer solver inliers than this means tracking is lost", ge=5)
+    max_rotation_dps: float = param(45.0, "a pair that rotates faster than this (deg/s over the "
+                                    "time between its frames) is not believed: it is retried on "
+                                    "the previous frame, else lost (a car's sharpest turns are "
+                                    "30-35 deg/s; raise it for a hand-held or flying camera)", gt=0.0)
     scale_policy: str = param("ground_plane", "ground_plane | regressed (network) | constant_speed | "
                               "external", choices=("ground_plane", "regressed", "constant_speed",
                                                    "external"))

@@ -283,6 +283,22 @@ def test_a_lost_pair_is_retried_on_the_previous_frame():
     assert rotation_angle_deg(third.T_kf_cam[:3, :3].T @ truth[:3, :3]) < 0.5
 
 
+def test_a_pair_that_turns_faster_than_max_rotation_dps_is_not_believed():
+    """Frames 43 and 47 of a sharp rendered turn: 13 deg in 0.4 s, 33 deg/s. Under the default
+    45 deg/s the pair is tracked; under 20 deg/s it is not believed and, with no other frame to
+    retry on, the frame is lost and says why."""
+    from epigraph_vo.data.render import StreetSequence
+
+    seq = StreetSequence(48, seed=3, route="turns_highway")
+    frames = [seq[i] for i in (43, 47)]
+    for dps, lost in ((None, False), (20.0, True)):
+        vo = VisualOdometry(classical(**({} if dps is None else {"max_rotation_dps": dps})))
+        vo.process(frames[0])
+        est = vo.process(frames[1])
+        assert est.lost == lost, est.message
+    assert "faster than odometry.max_rotation_dps=20" in est.message
+
+
 def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
     """Keyframe A, keyframe B 1.5 m ahead, a frame 2.0 m beyond B: B's landmarks (its inliers
     triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free

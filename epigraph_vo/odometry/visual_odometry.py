@@ -12,8 +12,8 @@ A frame the newest keyframe cannot be tracked against (too wide a baseline: a sh
 long step at speed) is retried against the previous frame, the closest view there is; where that
 succeeds the frame becomes a keyframe, and the message says so.
 
-Tracking loss (too few matches or inliers, a failed solve, NaN, a bad image, an internal error)
-never raises: the pose is a constant-velocity prediction, the covariance is made large, the
+Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
+``odometry.max_rotation_dps``, a bad image, an internal error) never raises: the pose is a constant-velocity prediction, the covariance is made large, the
 estimate is flagged ``lost`` and the next usable frame re-initializes the keyframe there.
 
 Time is the frames' capture stamps, which must increase:
@@ -233,6 +233,10 @@ class VisualOdometry:
             raise TrackingLost(f"{n_inliers} inliers < odometry.min_inliers={odo.min_inliers}")
         if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
             raise TrackingLost("solver returned a non-finite pose")
+        turned = float(np.degrees(np.linalg.norm(so3_log(estimate.R))))
+        if turned > odo.max_rotation_dps * max(stamp - kf.stamp, 0.0):
+            raise TrackingLost(f"{turned:.1f} deg in {stamp - kf.stamp:.2f} s is faster than "
+                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
 
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
