@@ -36,8 +36,9 @@ def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndar
     1-sigma, or None.
 
     x1, x2: ``[N, 3]`` normalized inlier points; ``X_2 = R X_1 + t``. Points below the horizon
-    (``y > min_y``, camera y down: ``odometry.ground_min_y``) are triangulated; a 3-point RANSAC finds the plane whose normal is
-    within ``GROUND_MAX_TILT_DEG`` of the down axis with the most support, refined by least squares.
+    (``y > min_y``, camera y down: ``odometry.ground_min_y``) are triangulated; a 3-point RANSAC
+    finds the plane whose normal is within ``GROUND_MAX_TILT_DEG`` of the down axis with the most
+    support, refined by least squares.
 
     - ``inverse_depth`` (the default): the plane ``m . X = 1`` (``m = n / d``) is linear in each
       point's inverse depth, ``m . x1 = 1 / z1``; every residual is weighted into pixels of image

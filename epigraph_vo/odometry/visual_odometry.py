@@ -13,8 +13,9 @@ long step at speed) is retried against the previous frame, the closest view ther
 succeeds the frame becomes a keyframe, and the message says so.
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
-``odometry.max_rotation_dps``, a bad image, an internal error) never raises: the pose is a constant-velocity prediction, the covariance is made large, the
-estimate is flagged ``lost`` and the next usable frame re-initializes the keyframe there.
+``odometry.max_rotation_dps``, a bad image, an internal error) never raises: the pose is a
+constant-velocity prediction, the covariance is made large, the estimate is flagged ``lost`` and
+the next usable frame re-initializes the keyframe there.
 
 Time is the frames' capture stamps, which must increase:
 
