@@ -1,24 +1,19 @@
 """benchmarks/bench_ground_scale.py on a short rendered street: its hooks into the odometry (a
 re-seeded road fit, a recorder of every fit) must keep up with the core they wrap, or every
 frame is lost and the table fills with NaN."""
-import importlib.util
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+from scripts import BENCHMARKS, load_script
 
 
 @pytest.fixture(scope="module")
 def bench():
-    sys.path.insert(0, str(BENCH))  # it imports bench_realtime's replay
-    spec = importlib.util.spec_from_file_location("bench_ground_scale", BENCH / "bench_ground_scale.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    yield module
-    sys.path.remove(str(BENCH))
+    sys.path.insert(0, str(BENCHMARKS))  # it imports bench_realtime's replay
+    yield load_script(BENCHMARKS / "bench_ground_scale.py")
+    sys.path.remove(str(BENCHMARKS))
 
 
 def test_two_plane_seeds_and_the_sigma_quartiles_on_a_rendered_street(bench, tmp_path, capsys):

@@ -1,19 +1,13 @@
 """benchmarks/bench_road_fit.py on a short rendered street: the road fit under the true pose, one
 table row per ``ground_min_y``, and a sequence without ground truth refused in one line."""
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_road_fit.py"
+from scripts import BENCHMARKS, load_script
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_road_fit", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCHMARKS / "bench_road_fit.py")
 
 
 def test_one_row_per_min_y_and_the_near_road_measured_within_ten_percent(bench, tmp_path, capsys):

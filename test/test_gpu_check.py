@@ -1,23 +1,20 @@
 """benchmarks/gpu_check.py, run on the CPU in its quick mode: every step of the GPU check runs and
 lands in its JSON; asked for CUDA where there is none, it says so in one line and exits 2."""
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import pytest
 
 torch = pytest.importorskip("torch")
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "gpu_check.py"
+from scripts import BENCHMARKS, load_script
+
+SCRIPT = BENCHMARKS / "gpu_check.py"
 
 
 @pytest.fixture(scope="module")
 def gpu_check():
-    spec = importlib.util.spec_from_file_location("gpu_check", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT)
 
 
 @pytest.fixture(scope="module")

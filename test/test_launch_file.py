@@ -55,10 +55,7 @@ def test_its_remappings_name_the_nodes_default_topics(tree):
 def test_ros2_launch_builds_the_description():
     pytest.importorskip("launch_ros", reason="the launch and launch_ros packages have no PyPI wheel: "
                                              "`ros2 launch epigraph_vo vo.launch.py` needs a full Jazzy install")
-    import importlib.util
+    from scripts import load_script
 
-    spec = importlib.util.spec_from_file_location("vo_launch", LAUNCH_FILE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    description = module.generate_launch_description()
+    description = load_script(LAUNCH_FILE).generate_launch_description()
     assert len(description.entities) >= 7
