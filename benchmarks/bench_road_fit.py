@@ -7,8 +7,8 @@ For pairs ``offsets`` frames apart (starting every ``every``-th frame) of a KITT
 with ground truth, this matches with the default matcher, keeps the matches within 1 px (Sampson)
 of the *true* pose, and fits the road with ``road_plane.ground_height_unit`` under that pose (the
 default estimator and its fallback), for each ``min_y``. It prints how many pairs get a fit and
-the fitted height over the true one (the camera's 1.65 m over the true baseline): the road fit's
-own error, with the pose's left out.
+the fitted height over the true one (``odometry.camera_height_m`` over the true baseline): the
+road fit's own error, with the pose's left out.
 """
 from __future__ import annotations
 
@@ -17,8 +17,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
-CAMERA_HEIGHT_M = 1.65  # the renderer's and KITTI's
 
 
 def parse_args(argv=None):
@@ -31,11 +29,10 @@ def parse_args(argv=None):
 
 
 def main(argv=None) -> int:
-    import cv2
     from tqdm import tqdm
 
     from epigraph_vo import config
-    from epigraph_vo.data.kitti import read_calib
+    from epigraph_vo.data.kitti import KittiError, KittiSequence
     from epigraph_vo.geometry import invert, normalize_points
     from epigraph_vo.geometry.epipolar import sampson_residuals
     from epigraph_vo.geometry.se3 import skew
@@ -43,21 +40,19 @@ def main(argv=None) -> int:
     from epigraph_vo.odometry.road_plane import ground_height_unit
 
     args = parse_args(argv)
-    seq = Path(args.sequence)
     min_ys = [float(v) for v in args.min_y.split(",")]
     offsets = [int(v) for v in args.offsets.split(",")]
-    gt_path = seq.parent.parent / "poses" / f"{seq.name}.txt"
-    if not gt_path.is_file() or not (seq / "calib.txt").is_file():
-        print(f"bench_road_fit: {seq}: no ground truth ({gt_path}) or no calib.txt", file=sys.stderr)
+    try:
+        seq = KittiSequence(Path(args.sequence))
+    except KittiError as exc:
+        print(f"bench_road_fit: {exc}", file=sys.stderr)
         return 2
-    poses = np.loadtxt(gt_path).reshape(-1, 3, 4)
-    T = np.tile(np.eye(4), (len(poses), 1, 1))
-    T[:, :3] = poses
-    K = read_calib(seq / "calib.txt")["P0"][:, :3]
-    matcher = make_matcher(config.from_dict({}).matcher)
-
-    def image(k):
-        return cv2.imread(str(seq / "image_0" / f"{k:06d}.png"), cv2.IMREAD_GRAYSCALE)
+    if seq.poses is None:
+        print(f"bench_road_fit: {seq.poses_path}: no ground truth", file=sys.stderr)
+        return 2
+    T, K, image = seq.poses, seq.K, seq.image
+    cfg = config.from_dict({})
+    matcher = make_matcher(cfg.matcher)
 
     ratios = {y: [] for y in min_ys}
     starts = range(0, len(T) - max(offsets), args.every)
@@ -74,7 +69,7 @@ def main(argv=None) -> int:
             for y in min_ys:
                 fit = ground_height_unit(x1[keep], x2[keep], R, t, min_y=y, rng=np.random.default_rng(i),
                                          focal_px=K[0, 0])
-                ratios[y].append(np.nan if fit is None else fit.height * length / CAMERA_HEIGHT_M)
+                ratios[y].append(np.nan if fit is None else fit.height * length / cfg.odometry.camera_height_m)
     print("| ground_min_y | pairs fitted | median fitted / true height | within 5 % | within 10 % | off by > 25 % |")
     print("|---|---|---|---|---|---|")
     for y in min_ys:
