@@ -200,11 +200,16 @@ class NetworkSolver(RelativePoseSolver):
         if self.stage is not None:
             return self._consensus(pose, out, graph, matches, K0, K1, classical, timing)
         if self.refine_kernel_px > 0:
-            tic = time.perf_counter()
-            pose = WeightedProblem.of_network(pose, out, graph, K0, K1,
-                                              self.refine_kernel_px).refined()
-            timing["refine"] = ms_since(tic)
+            pose = self._weighted(pose, out, graph, K0, K1, timing)
         return self._estimate(pose, graph, len(matches), timing)
+
+    def _weighted(self, pose, out, graph, K0, K1, timing):
+        """The head's pose refined under its weights (:class:`WeightedProblem`, robust Sampson at
+        ``solver.refine_kernel_px``): the head alone's answer, and a consensus candidate."""
+        tic = time.perf_counter()
+        refined = WeightedProblem.of_network(pose, out, graph, K0, K1, self.refine_kernel_px).refined()
+        timing["refine"] = ms_since(tic)
+        return refined
 
     def _consensus(self, pose, out, graph, matches, K0, K1, classical, timing) -> PoseEstimate:
         """The consensus stage over every match: the classical pose, the head's, the head's
@@ -212,10 +217,8 @@ class NetworkSolver(RelativePoseSolver):
         weights compete."""
         candidates = [Candidate(self.head, pose.R, pose.t)]
         if self.head != "regression" and self.refine_kernel_px > 0:
-            tic = time.perf_counter()
-            weighted = WeightedProblem.of_network(pose, out, graph, K0, K1, self.refine_kernel_px).refined()
+            weighted = self._weighted(pose, out, graph, K0, K1, timing)
             candidates.append(Candidate(f"{self.head}+weighted", weighted.R, weighted.t))
-            timing["refine"] = ms_since(tic)
         hyp = graph.hypotheses
         if hyp is not None and hyp.ok:
             candidates.append(Candidate("E1", *hyp.poses[1]))
