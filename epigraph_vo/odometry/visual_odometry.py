@@ -301,7 +301,7 @@ class VisualOdometry:
                                         method=self.config.odometry.ground_estimator,
                                         min_y=self.config.odometry.ground_min_y,
                                         focal_px=mean_focal(K0, K1))
-            if height is None and landmarks is not None and self._uses_landmarks():
+            if height is None and landmarks is not None:  # built only where _uses_landmarks()
                 relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
         return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height, relative=relative)
 
