@@ -203,4 +203,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from interruptible import run
+
+    run(main)

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -73,4 +72,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from interruptible import run
+
+    run(main)
