@@ -55,11 +55,15 @@
       min_matches: 30  # fewer matches than this means tracking is lost for the frame
       min_inliers: 20  # fewer solver inliers than this means tracking is lost
       max_rotation_dps: 45.0  # a pair that rotates faster than this (deg/s over the time between its frames) is not believed: it is retried on the previous frame, else lost (a car's sharpest turns are 30-35 deg/s; raise it for a hand-held or flying camera)
+      max_lateral_accel_mps2: 10.0  # a pair that turns faster than this over the speed allows (rad/s; a car's tyres hold 8-10 m/s^2, so at 30 m/s 19 deg/s) is not believed: retried on the previous frame, else lost; raise it for a hand-held or flying camera
+      max_arc_deviation_deg: 30.0  # a pair whose camera moved farther than this plus half its rotation off the optical axis is not believed: a car drives along the arc of its turn (Scaramuzza et al., ICCV 2009), and a wrong pose of a few far inliers slides sideways. Retried on the previous frame, else lost; 90 disables it (a hand-held or flying camera)
       scale_policy: ground_plane  # ground_plane | regressed (network) | constant_speed | external
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)
       ground_estimator: inverse_depth  # ground_plane: how the road is fitted: inverse_depth (a plane in inverse depth, residuals in pixels) | triangulated (a plane through the 3-D points)
       ground_min_y: 0.1  # ground_plane: road candidates lie this far below the optical axis or more (normalized image y; 0.1: the road within 16.5 m of a camera 1.65 m up). Nearer the horizon, kerbs and car sills outnumber the road and the fit takes their plane
+      road_direct: first  # ground_plane: align the near road of the two images directly (the plane-induced homography's best correlation; road_alignment.py): first (the matched road only where it gives no fit) | fallback (only where the matched road gives none) | none
+      camera_pitch_deg: 0.0  # ground_plane, road_direct: the optical axis's tilt below the road's plane, deg (0: parallel, as KITTI's)
       landmark_scale: true  # ground_plane: where no road is fitted, take the length from the points this pair shares with the keyframe's own pair
       speed_accel_mps2: 4.0  # regressed and ground_plane: the speed filter lets the speed change by this much per second, 1-sigma, m/s^2 (a car 2-5; a hand-held or flying camera more)
       speed_accel_time_s: 1.0  # regressed and ground_plane: an acceleration persists about this long in the speed filter (s; 0: none is kept, the speed is a random walk), so the speed does not lag a steady acceleration

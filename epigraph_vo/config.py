@@ -227,6 +227,18 @@ class OdometryConfig:
                                     "time between its frames) is not believed: it is retried on "
                                     "the previous frame, else lost (a car's sharpest turns are "
                                     "30-35 deg/s; raise it for a hand-held or flying camera)", gt=0.0)
+    max_lateral_accel_mps2: float = param(10.0, "a pair that turns faster than this over the "
+                                          "speed allows (rad/s; a car's tyres hold 8-10 m/s^2, so "
+                                          "at 30 m/s 19 deg/s) is not believed: retried on the "
+                                          "previous frame, else lost; raise it for a hand-held or "
+                                          "flying camera", gt=0.0)
+    max_arc_deviation_deg: float = param(30.0, "a pair whose camera moved farther than this plus "
+                                         "half its rotation off the optical axis is not believed: "
+                                         "a car drives along the arc of its turn (Scaramuzza et "
+                                         "al., ICCV 2009), and a wrong pose of a few far inliers "
+                                         "slides sideways. Retried on the previous frame, else "
+                                         "lost; 90 disables it (a hand-held or flying camera)",
+                                         gt=0.0, le=90.0)
     scale_policy: str = param("ground_plane", "ground_plane | regressed (network) | constant_speed | "
                               "external", choices=("ground_plane", "regressed", "constant_speed",
                                                    "external"))
@@ -242,6 +254,13 @@ class OdometryConfig:
                                 "axis or more (normalized image y; 0.1: the road within 16.5 m of a "
                                 "camera 1.65 m up). Nearer the horizon, kerbs and car sills outnumber "
                                 "the road and the fit takes their plane", ge=0.0, lt=1.0)
+    road_direct: str = param("first", "ground_plane: align the near road of the two images "
+                             "directly (the plane-induced homography's best correlation; "
+                             "road_alignment.py): first (the matched road only where it gives "
+                             "no fit) | fallback (only where the matched road gives none) | none",
+                             choices=("first", "fallback", "none"))
+    camera_pitch_deg: float = param(0.0, "ground_plane, road_direct: the optical axis's tilt below "
+                                    "the road's plane, deg (0: parallel, as KITTI's)", ge=-30.0, le=30.0)
     landmark_scale: bool = param(True, "ground_plane: where no road is fitted, take the length from "
                                  "the points this pair shares with the keyframe's own pair")
     speed_accel_mps2: float = param(4.0, "regressed and ground_plane: the speed filter lets the "

@@ -299,6 +299,49 @@ def test_a_pair_that_turns_faster_than_max_rotation_dps_is_not_believed():
     assert "faster than odometry.max_rotation_dps=20" in est.message
 
 
+def test_a_turn_too_sharp_for_the_speed_is_not_believed():
+    """The same 33 deg/s turn: at 5 m/s it takes 2.9 m/s^2 and is tracked; at 30 m/s it would
+    take 17 m/s^2, beyond the default ``max_lateral_accel_mps2`` (10), so it is not believed."""
+    from epigraph_vo.data.render import StreetSequence
+
+    seq = StreetSequence(48, seed=3, route="turns_highway")
+    frames = [seq[i] for i in (43, 47)]
+    for speed, lost in ((5.0, False), (30.0, True)):
+        vo = VisualOdometry(classical(scale_policy="constant_speed", speed_prior_mps=speed))
+        vo.process(frames[0])
+        est = vo.process(frames[1])
+        assert est.lost == lost, est.message
+    assert "at 30.0 m/s is a sharper turn than odometry.max_lateral_accel_mps2=10" in est.message
+
+
+def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
+    """A rendered street seen again 1.2 m to the side and 0.3 m ahead (76 deg off the optical
+    axis, no turn): no car moves so. Under the default ``max_arc_deviation_deg`` the pair is not
+    believed and the frame is lost, saying why; with 90 (a hand-held camera) it is tracked, and
+    its direction is the true one."""
+    from epigraph_vo.data.frame import Frame
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import make_pose
+    from epigraph_vo.odometry.visual_odometry import _off_axis_deg
+
+    seq = StreetSequence(2, seed=5)
+    start = seq.poses_scene[0]
+    crab = start @ make_pose(np.eye(3), [1.2, 0.0, 0.3])  # in the camera's own frame: right, ahead
+    images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in (start, crab)]
+    frames = [Frame(0.1 * i, image, seq.K) for i, image in enumerate(images)]
+    for limit, lost in ((None, True), (90.0, False)):
+        vo = VisualOdometry(classical(**({} if limit is None else {"max_arc_deviation_deg": limit})))
+        vo.process(frames[0])
+        est = vo.process(frames[1])
+        assert est.lost == lost, est.message
+        if lost:
+            assert "beyond odometry.max_arc_deviation_deg=30" in est.message
+    c = est.T_kf_cam[:3, 3]
+    assert np.degrees(np.arccos(c @ [1.2, 0.0, 0.3] / np.linalg.norm(c) / np.hypot(1.2, 0.3))) < 3.0
+    R = est.T_kf_cam[:3, :3].T  # X_2 = R X_1 + t
+    assert _off_axis_deg(R, -R @ c) == pytest.approx(np.degrees(np.arctan2(1.2, 0.3)), abs=3.0)
+
+
 def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
     """Keyframe A, keyframe B 1.5 m ahead, a frame 2.0 m beyond B: B's landmarks (its inliers
     triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free

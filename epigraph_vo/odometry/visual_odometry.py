@@ -13,9 +13,11 @@ long step at speed) is retried against the previous frame, the closest view ther
 succeeds the frame becomes a keyframe, and the message says so.
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
-``odometry.max_rotation_dps``, a bad image, an internal error) never raises: the pose is a
-constant-velocity prediction, the covariance is made large, the estimate is flagged ``lost`` and
-the next usable frame re-initializes the keyframe there.
+``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed, a
+step off the arc of its turn by more than ``odometry.max_arc_deviation_deg``, a bad image, an
+internal error) never raises: the pose is a constant-velocity prediction, the covariance is made
+large, the estimate is flagged ``lost`` and the next usable frame re-initializes the keyframe
+there.
 
 Time is the frames' capture stamps, which must increase:
 
@@ -54,6 +56,7 @@ from epigraph_vo.timing import ms_since
 log = logging.getLogger(__name__)
 
 STATIONARY_FLOW_PX = 0.5  # below this median flow the camera is taken to be standing still
+ARC_MIN_FLOW_PX = 5.0  # below this median flow t's direction is too noisy to hold to the arc
 PREFETCHED = 2  # prefetched frames kept: the one about to be processed and the one after it
 
 
@@ -235,14 +238,24 @@ class VisualOdometry:
         if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
             raise TrackingLost("solver returned a non-finite pose")
         turned = float(np.degrees(np.linalg.norm(so3_log(estimate.R))))
-        if turned > odo.max_rotation_dps * max(stamp - kf.stamp, 0.0):
-            raise TrackingLost(f"{turned:.1f} deg in {stamp - kf.stamp:.2f} s is faster than "
+        dt = max(stamp - kf.stamp, 0.0)
+        if turned > odo.max_rotation_dps * dt:
+            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s is faster than "
                                f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
-
+        speed = self.scale.speed  # before this pair's measurement
+        if speed > 0 and turned > np.degrees(odo.max_lateral_accel_mps2 / speed) * dt:
+            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s at {speed:.1f} m/s is a sharper turn than "
+                               f"odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
+        off_axis = _off_axis_deg(estimate.R, estimate.t)
+        if parallax >= ARC_MIN_FLOW_PX and off_axis > odo.max_arc_deviation_deg + turned / 2:
+            raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
+                               f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
+                               f"of the arc")
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate,
-                                                                         stamp - kf.stamp, stamp, kf.landmarks)
+                                                                         stamp - kf.stamp, stamp, kf.landmarks,
+                                                                         (kf.image, image))
         T_rel = relative_pose_with_length(estimate.R, estimate.t, length)
         T = kf.T_odom_cam @ T_rel
         cov = kf.covariance + self._step_covariance(kf.T_odom_cam, length, n_inliers)
@@ -285,9 +298,11 @@ class VisualOdometry:
     # -- helpers -------------------------------------------------------------------------------
 
     def _length(self, matches, inl, K0, K1, estimate, dt: float, stamp: float,
-                landmarks: tuple[np.ndarray, np.ndarray] | None = None) -> float:
-        """Metric length of the step (the scale policy), with the road height where it is asked for,
-        and where the road gives none, the length the keyframe's ``landmarks`` give."""
+                landmarks: tuple[np.ndarray, np.ndarray] | None = None,
+                images: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """Metric length of the step (the scale policy), with the road height where it is asked for
+        (from the matched road and, per ``odometry.road_direct``, from the two ``images``
+        aligned), and where the road gives none, the length the keyframe's ``landmarks`` give."""
         height = relative = None
         if self.scale.policy == "ground_plane":
             from epigraph_vo.geometry import normalize_points
@@ -295,12 +310,28 @@ class VisualOdometry:
             from epigraph_vo.odometry.landmark_scale import relative_length
             from epigraph_vo.odometry.road_plane import ground_height_unit
 
+            odo = self.config.odometry
             x1 = normalize_points(matches.kpts0[inl], K0)
             x2 = normalize_points(matches.kpts1[inl], K1)
-            height = ground_height_unit(x1, x2, estimate.R, estimate.t, rng=np.random.default_rng(self._frame_id),
-                                        method=self.config.odometry.ground_estimator,
-                                        min_y=self.config.odometry.ground_min_y,
-                                        focal_px=mean_focal(K0, K1))
+
+            def matched():
+                return ground_height_unit(x1, x2, estimate.R, estimate.t, rng=np.random.default_rng(self._frame_id),
+                                          method=odo.ground_estimator, min_y=odo.ground_min_y,
+                                          focal_px=mean_focal(K0, K1))
+
+            def direct():
+                if images is None or odo.road_direct == "none":
+                    return None
+                from epigraph_vo.odometry.road_alignment import ground_height_direct
+
+                return ground_height_direct(images[0], images[1], K0, K1, estimate.R, estimate.t,
+                                            min_y=odo.ground_min_y, camera_height_m=odo.camera_height_m,
+                                            pitch_deg=odo.camera_pitch_deg)
+
+            for fit in ((direct, matched) if odo.road_direct == "first" else (matched, direct)):
+                height = fit()
+                if height is not None:
+                    break
             if height is None and landmarks is not None:  # built only where _uses_landmarks()
                 relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
         return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height, relative=relative)
@@ -423,6 +454,14 @@ def _landmarks(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndar
     z2 = triangulated_depths(x1, x2, estimate.R, t / np.linalg.norm(t), camera=2) * length
     keep = np.isfinite(z2)
     return np.asarray(kpts1, dtype=np.float32)[keep], z2[keep]
+
+
+def _off_axis_deg(R: np.ndarray, t: np.ndarray) -> float:
+    """The angle between the line of camera 2's centre seen from camera 1 (``-R^T t``) and camera
+    1's optical axis, deg: forward or reversing alike. On a car's arc it is half the turn."""
+    c = -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
+    norm = float(np.linalg.norm(c))
+    return float(np.degrees(np.arccos(min(abs(c[2]) / norm, 1.0)))) if norm > 0 else 0.0
 
 
 def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np.ndarray:
