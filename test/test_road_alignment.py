@@ -90,3 +90,17 @@ def test_a_camera_pitched_down_is_measured_with_its_pitch():
                for p in (0.0, 4.0)}
     assert heights[4.0] == pytest.approx(CAMERA_HEIGHT, rel=0.05)
     assert abs(heights[0.0] - CAMERA_HEIGHT) > 2 * abs(heights[4.0] - CAMERA_HEIGHT)
+
+
+def test_a_candidate_plane_through_camera_2_gives_no_error():
+    """Camera 2 a little above camera 1 (t against the road's normal), so that one candidate
+    height puts the plane through camera 2 and its homography is singular: the fit answers or
+    gives None, it never raises."""
+    from epigraph_vo.odometry import road_alignment as ra
+
+    img = np.random.default_rng(0).integers(0, 255, (192, 640), dtype=np.uint8)
+    K = np.array([[370.0, 0, 320], [0, 370.0, 96], [0, 0, 1]])
+    d = float(np.exp(np.linspace(*np.log(ra.ROAD_HEIGHTS), ra.ROAD_COARSE_STEPS)[10]))  # a candidate
+    t = np.array([0.0, -d, np.sqrt(1 - d * d)])  # n . t = -d: det(I + t n^T / d) = 0
+    fit = ground_height_direct(img, img, K, K, np.eye(3), t, min_y=0.1, camera_height_m=1.65)
+    assert fit is None or np.isfinite(fit.height)

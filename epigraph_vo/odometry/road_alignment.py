@@ -77,6 +77,8 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         d = np.exp(log_d)
         p2s, x2s, g2s, along_s = p2[::every], x2[::every], g2[:, ::every], along[::every]
         H = R[None] + t[None, :, None] * n[None, None, :] / d[:, None, None]  # X_2 = H X_1
+        singular = np.abs(np.linalg.det(H)) < 1e-9  # the plane through camera 2 (d = -n . R^T t)
+        H[singular] = np.eye(3)
         P = K1[None] @ np.linalg.inv(H) @ K2_inv[None]  # [C, 3, 3]: pixel of image 2 -> image 1
         q = p2s[None] @ P.transpose(0, 2, 1)  # [C, M, 3]
         w = q[..., 2]
@@ -92,7 +94,7 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         shrink = np.median(((X2 - t) @ R[:, 2]) / X2[..., 2], axis=1)
         level = np.abs(np.log(np.array(ROAD_SHRINKS))[None] - np.log(np.maximum(shrink, 1e-9))[:, None]).argmin(1)
         b = g2s[level]  # [C, M]
-        ok &= (h2 > 0)[:, None]
+        ok &= ((h2 > 0) & ~singular)[:, None]
         return np.where(ok.mean(axis=1) >= ROAD_MIN_OVERLAP, _ncc(a, b, ok), -1.0)
 
     lo, hi = np.log(ROAD_HEIGHTS)
