@@ -259,8 +259,6 @@ class OdometryConfig:
                              "road_alignment.py): first (the matched road only where it gives "
                              "no fit) | fallback (only where the matched road gives none) | none",
                              choices=("first", "fallback", "none"))
-    camera_pitch_deg: float = param(0.0, "ground_plane, road_direct: the optical axis's tilt below "
-                                    "the road's plane, deg (0: parallel, as KITTI's)", ge=-30.0, le=30.0)
     landmark_scale: bool = param(True, "ground_plane: where no road is fitted, take the length from "
                                  "the points this pair shares with the keyframe's own pair")
     speed_accel_mps2: float = param(4.0, "regressed and ground_plane: the speed filter lets the "

@@ -73,11 +73,13 @@ def test_road_direct_gives_the_odometry_its_first_length_at_half_a_second(street
     assert abs(first_step("fallback") - true) < abs(first_step("none") - true)
 
 
-def test_a_camera_pitched_down_is_measured_with_its_pitch():
-    """The street seen by a camera pitched 4 deg down, 1 frame apart: with
-    ``camera_pitch_deg: 4`` the height is the true one, and taking the camera as level errs."""
+def test_a_camera_pitched_down_is_measured_with_the_pitch_its_motion_shows():
+    """The street seen by a camera pitched 4 deg down, 1 frame apart. The car moves along the
+    road, so ``motion_pitch_deg`` of the true pose reads the 4 deg; with it the height is the
+    true one, and taking the camera as level errs."""
     from epigraph_vo.data.render import StreetSequence
     from epigraph_vo.geometry import make_pose, so3_exp
+    from epigraph_vo.odometry.road_alignment import RoadPitch, motion_pitch_deg
 
     seq = StreetSequence(2, seed=5)
     tilt = make_pose(so3_exp([-np.radians(4.0), 0.0, 0.0]), np.zeros(3))  # z -> [0, sin 4, cos 4]: down
@@ -85,11 +87,18 @@ def test_a_camera_pitched_down_is_measured_with_its_pitch():
     images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in poses]
     T21 = invert(poses[1]) @ poses[0]
     baseline = float(np.linalg.norm(T21[:3, 3]))
-    heights = {p: ground_height_direct(images[0], images[1], seq.K, seq.K, T21[:3, :3], T21[:3, 3] / baseline,
-                                       min_y=0.1, camera_height_m=CAMERA_HEIGHT, pitch_deg=p).height * baseline
-               for p in (0.0, 4.0)}
-    assert heights[4.0] == pytest.approx(CAMERA_HEIGHT, rel=0.05)
-    assert abs(heights[0.0] - CAMERA_HEIGHT) > 2 * abs(heights[4.0] - CAMERA_HEIGHT)
+    R, t = T21[:3, :3], T21[:3, 3] / baseline
+    assert motion_pitch_deg(R, t) == pytest.approx(4.0, abs=0.5)
+    assert motion_pitch_deg(R, -t) == pytest.approx(motion_pitch_deg(R, t))  # reversing alike
+    pitch = RoadPitch()
+    assert pitch.pitch_deg == 0.0
+    for _ in range(3):
+        pitch.add(R, t)
+    heights = {p: ground_height_direct(images[0], images[1], seq.K, seq.K, R, t, min_y=0.1,
+                                       camera_height_m=CAMERA_HEIGHT, pitch_deg=p).height * baseline
+               for p in (0.0, pitch.pitch_deg)}
+    assert heights[pitch.pitch_deg] == pytest.approx(CAMERA_HEIGHT, rel=0.05)
+    assert abs(heights[0.0] - CAMERA_HEIGHT) > 2 * abs(heights[pitch.pitch_deg] - CAMERA_HEIGHT)
 
 
 def test_a_candidate_plane_through_camera_2_gives_no_error():

@@ -35,6 +35,7 @@ ROAD_COARSE_STEPS = 48  # log-spaced candidates over ROAD_HEIGHTS, then a finer 
 ROAD_FINE_STEPS = 9
 ROAD_COARSE_EVERY = 4  # the coarse look compares every this-many-th sample, the fine one all
 SHRINK_EVERY = 20  # the shrink of a candidate is the median over every this-many-th sample
+ROAD_PITCH_PAIRS = 20  # RoadPitch: the median of this many pairs' motion pitch
 ROAD_MIN_NCC = 0.3  # a weaker best correlation is no fit
 # The fit's relative 1-sigma. On the seed-56 tuning drive (640x192) under the true pose, the fits
 # within 25 % of the truth erred by 1.2 %, 1.5 % and 3.7 % (median |log|) at 1, 5 and 10 frames
@@ -50,7 +51,8 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
     images, or None where the road region is too small or nothing correlates.
 
     The road's normal is the camera's down axis pitched by ``pitch_deg`` (positive: the camera
-    looks down; ``odometry.camera_pitch_deg``); ``camera_height_m`` only sizes the road region.
+    looks down; the odometry gives :class:`RoadPitch`'s); ``camera_height_m`` only sizes the road
+    region.
     """
     import cv2
 
@@ -60,23 +62,23 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         return None
     t = t / norm
     (image1, K1), (image2, K2) = (_at_most(cv2, image, K, ROAD_MAX_SIDE) for image, K in ((image1, K1), (image2, K2)))
-    pitch = np.radians(pitch_deg)
-    n = np.array([0.0, np.cos(pitch), np.sin(pitch)])  # the road's normal in camera 1 (down)
-    p2, x2 = _road_pixels(image2.shape, K2, n, min_y, camera_height_m)
+    down = _normal(np.radians(pitch_deg))  # the road's normal in camera 1
+    p2, x2 = _road_pixels(image2.shape, K2, down, min_y, camera_height_m)
     if len(p2) < ROAD_MIN_SAMPLES:
         return None
     g1 = _band(cv2, image1)
     g2 = np.stack([_sample(cv2, _band(cv2, _shrunk(cv2, image2, f)), (p2[:, :2] + 0.5) / f - 0.5)
                    for f in ROAD_SHRINKS])  # [S, M]: image 2's road at each blur
-    K2_inv, Rn = np.linalg.inv(K2), R @ n  # the road in camera 2: Rn . X_2 = d + t . Rn
-    along = x2 @ Rn
+    K2_inv = np.linalg.inv(K2)
+    log_shrinks = np.log(np.array(ROAD_SHRINKS))
 
-    def scores(log_d: np.ndarray, every: int) -> np.ndarray:
+    def scores(log_d: np.ndarray, pitch: np.ndarray, every: int) -> np.ndarray:
         """The correlation of image 1 warped onto every ``every``-th sample of image 2's road, per
-        candidate height."""
+        candidate height and pitch (rad)."""
         d = np.exp(log_d)
-        p2s, x2s, g2s, along_s = p2[::every], x2[::every], g2[:, ::every], along[::every]
-        H = R[None] + t[None, :, None] * n[None, None, :] / d[:, None, None]  # X_2 = H X_1
+        n = _normal(pitch)  # [C, 3]
+        p2s, x2s, g2s = p2[::every], x2[::every], g2[:, ::every]
+        H = R[None] + t[None, :, None] * n[:, None, :] / d[:, None, None]  # X_2 = H X_1
         singular = np.abs(np.linalg.det(H)) < 1e-9  # the plane through camera 2 (d = -n . R^T t)
         H[singular] = np.eye(3)
         P = K1[None] @ np.linalg.inv(H) @ K2_inv[None]  # [C, 3, 3]: pixel of image 2 -> image 1
@@ -86,26 +88,28 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         uv = q[..., :2] / np.where(ok, w, 1.0)[..., None]
         ok &= (uv[..., 0] >= 0) & (uv[..., 0] <= g1.shape[1] - 1) & (uv[..., 1] >= 0) & (uv[..., 1] <= g1.shape[0] - 1)
         a = _sample(cv2, g1, np.where(ok[..., None], uv, 0.0).reshape(-1, 2)).reshape(ok.shape)
-        h2 = d + float(t @ Rn)  # the road below camera 2, per candidate
+        Rn = n @ R.T  # [C, 3]: the road in camera 2, Rn . X_2 = d + t . Rn
+        h2 = d + Rn @ t  # the road below camera 2, per candidate
         # how much smaller image 1 sees the road: depth in camera 1 over depth in camera 2, at the
         # road points of every SHRINK_EVERY-th sample (X_1 = R^T (X_2 - t))
-        X2 = (x2s[::SHRINK_EVERY][None]
-              * (np.maximum(h2, 1e-9)[:, None] / along_s[::SHRINK_EVERY][None])[..., None])
+        xs = x2s[::SHRINK_EVERY]
+        X2 = xs[None] * (np.maximum(h2, 1e-9)[:, None] / np.maximum(Rn @ xs.T, 1e-9))[..., None]
         shrink = np.median(((X2 - t) @ R[:, 2]) / X2[..., 2], axis=1)
-        level = np.abs(np.log(np.array(ROAD_SHRINKS))[None] - np.log(np.maximum(shrink, 1e-9))[:, None]).argmin(1)
+        level = np.abs(log_shrinks[None] - np.log(np.maximum(shrink, 1e-9))[:, None]).argmin(1)
         b = g2s[level]  # [C, M]
         ok &= ((h2 > 0) & ~singular)[:, None]
         return np.where(ok.mean(axis=1) >= ROAD_MIN_OVERLAP, _ncc(a, b, ok), -1.0)
 
+    p0 = np.radians(pitch_deg)
     lo, hi = np.log(ROAD_HEIGHTS)
     coarse = np.linspace(lo, hi, ROAD_COARSE_STEPS)
-    coarse_scores = scores(coarse, ROAD_COARSE_EVERY)
+    coarse_scores = scores(coarse, np.full_like(coarse, p0), ROAD_COARSE_EVERY)
     best = int(np.argmax(coarse_scores))
     if coarse_scores[best] < ROAD_MIN_NCC or best in (0, len(coarse) - 1):  # none, or out of range
         return None
     step = coarse[1] - coarse[0]
     fine = np.linspace(coarse[best] - step, coarse[best] + step, ROAD_FINE_STEPS)
-    fine_scores = scores(fine, 1)
+    fine_scores = scores(fine, np.full_like(fine, p0), 1)
     k = int(np.argmax(fine_scores))
     log_d = fine[k]
     if 0 < k < len(fine) - 1:  # the parabola's vertex through the best and its two neighbours
@@ -114,6 +118,46 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         if curvature < 0:
             log_d += 0.5 * (s0 - s2) / curvature * (fine[1] - fine[0])
     return GroundHeight(float(np.exp(log_d)), ROAD_REL_SIGMA, "direct")
+
+
+def motion_pitch_deg(R: np.ndarray, t: np.ndarray) -> float:
+    """The pitch (deg, positive: the camera looks down) of the road under a camera that moved
+    along it: the normal perpendicular to camera 2's centre seen from camera 1 (``-R^T t``), the
+    nearest such to the camera's down axis. Forward and reversing alike."""
+    c = -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
+    c = c / np.linalg.norm(c)
+    n = np.array([0.0, 1.0, 0.0]) - c[1] * c
+    return float(np.degrees(np.arctan2(n[2], n[1])))
+
+
+class RoadPitch:
+    """The camera's pitch over the road, from the directions it moved in: the median of the last
+    ``ROAD_PITCH_PAIRS`` pairs' :func:`motion_pitch_deg`. A car's camera is mounted at a pitch of
+    its own (a degree on KITTI's), and a degree is 15 cm of road height 8 m ahead; the renders'
+    cameras are level. The median rides over a pair's error in the direction of ``t`` and follows
+    a change of slope within the window."""
+
+    def __init__(self):
+        from collections import deque
+
+        self._pitches: deque[float] = deque(maxlen=ROAD_PITCH_PAIRS)
+
+    def add(self, R: np.ndarray, t: np.ndarray) -> None:
+        self._pitches.append(motion_pitch_deg(R, t))
+
+    def clear(self) -> None:
+        self._pitches.clear()
+
+    @property
+    def pitch_deg(self) -> float:
+        """0 (level) before any pair."""
+        return float(np.median(self._pitches)) if self._pitches else 0.0
+
+
+def _normal(pitch):
+    """The road's normal in a camera pitched down by ``pitch`` rad (scalar: [3]; array: [C, 3])."""
+    pitch = np.asarray(pitch, dtype=float)
+    return np.stack([np.zeros_like(pitch), np.cos(pitch), np.sin(pitch)], axis=-1)
 
 
 def _road_pixels(shape, K: np.ndarray, n: np.ndarray, min_y: float, camera_height_m: float):

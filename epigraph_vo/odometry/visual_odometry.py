@@ -49,6 +49,7 @@ from epigraph_vo.geometry import invert, make_pose, so3_exp, so3_log
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
+from epigraph_vo.odometry.road_alignment import RoadPitch
 from epigraph_vo.odometry.scale import ScalePolicy
 from epigraph_vo.throttle import ThrottledWarnings, exception_kind
 from epigraph_vo.timing import ms_since
@@ -82,6 +83,7 @@ class VisualOdometry:
         odo = config.odometry
         self.config = config
         # the cheap parts first: a bad value fails before a model is loaded
+        self._road_pitch = RoadPitch()  # the camera's pitch over the road, for road_direct
         self.scale = ScalePolicy(odo.scale_policy, odo.speed_prior_mps, odo.camera_height_m,
                                  odo.speed_accel_mps2, odo.speed_accel_time_s)
         self.keyframes = KeyframeBuffer(odo.keyframe_buffer)
@@ -106,6 +108,7 @@ class VisualOdometry:
         self.keyframes.clear()
         self.matcher.clear()
         self.scale.reset()
+        self._road_pitch.clear()
         self._frame_id = 0
         self._last_stamp: float | None = None
         self._last_T = np.eye(4)
@@ -253,6 +256,8 @@ class VisualOdometry:
             raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
                                f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
                                f"of the arc")
+        if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: the road is along it
+            self._road_pitch.add(estimate.R, estimate.t)
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate,
                                                                          stamp - kf.stamp, stamp, kf.landmarks,
                                                                          (kf.image, image))
@@ -326,7 +331,7 @@ class VisualOdometry:
 
                 return ground_height_direct(images[0], images[1], K0, K1, estimate.R, estimate.t,
                                             min_y=odo.ground_min_y, camera_height_m=odo.camera_height_m,
-                                            pitch_deg=odo.camera_pitch_deg)
+                                            pitch_deg=self._road_pitch.pitch_deg)
 
             for fit in ((direct, matched) if odo.road_direct == "first" else (matched, direct)):
                 height = fit()
