@@ -62,7 +62,7 @@
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)
       ground_estimator: inverse_depth  # ground_plane: how the road is fitted: inverse_depth (a plane in inverse depth, residuals in pixels) | triangulated (a plane through the 3-D points)
       ground_min_y: 0.1  # ground_plane: road candidates lie this far below the optical axis or more (normalized image y; 0.1: the road within 16.5 m of a camera 1.65 m up). Nearer the horizon, kerbs and car sills outnumber the road and the fit takes their plane
-      road_direct: first  # ground_plane: align the near road of the two images directly (the plane-induced homography's best correlation; road_alignment.py): first (the matched road only where it gives no fit) | fallback (only where the matched road gives none) | none
+      road_direct: first  # ground_plane: align the near road of the two images directly (the plane-induced homography's best correlation; road_alignment.py): first (the matched road only where it gives no fit) | both (the speed filter takes both, each by its sigma) | fallback (only where the matched road gives none) | none
       landmark_scale: true  # ground_plane: where no road is fitted, take the length from the points this pair shares with the keyframe's own pair
       speed_accel_mps2: 4.0  # regressed and ground_plane: the speed filter lets the speed change by this much per second, 1-sigma, m/s^2 (a car 2-5; a hand-held or flying camera more)
       speed_accel_time_s: 1.0  # regressed and ground_plane: an acceleration persists about this long in the speed filter (s; 0: none is kept, the speed is a random walk), so the speed does not lag a steady acceleration

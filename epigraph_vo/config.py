@@ -257,8 +257,9 @@ class OdometryConfig:
     road_direct: str = param("first", "ground_plane: align the near road of the two images "
                              "directly (the plane-induced homography's best correlation; "
                              "road_alignment.py): first (the matched road only where it gives "
-                             "no fit) | fallback (only where the matched road gives none) | none",
-                             choices=("first", "fallback", "none"))
+                             "no fit) | both (the speed filter takes both, each by its sigma) | "
+                             "fallback (only where the matched road gives none) | none",
+                             choices=("first", "both", "fallback", "none"))
     landmark_scale: bool = param(True, "ground_plane: where no road is fitted, take the length from "
                                  "the points this pair shares with the keyframe's own pair")
     speed_accel_mps2: float = param(4.0, "regressed and ground_plane: the speed filter lets the "

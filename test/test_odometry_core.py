@@ -124,6 +124,25 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     assert f.speed == 10.0  # the prior again
 
 
+def test_two_road_fits_of_one_pair_are_taken_in_turn_each_by_its_sigma():
+    """``odometry.road_direct: both``: the matched and the aligned road of one pair. Two equally
+    sure fits give the speed one fit would give updated twice (their mean, surer); a wild one
+    beside a sure one is refused by the gate and leaves the sure one's answer."""
+    from epigraph_vo.odometry.road_plane import GroundHeight
+
+    def filtered(*grounds):
+        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=2.0,
+                        speed_accel_time_s=0.0)
+        f.length(0.1, 0.0, ground=GroundHeight(1.0 / 0.8, 0.035))  # 8 m/s
+        f.length(0.1, 0.1, ground=grounds)
+        return f.speed
+
+    one, other = GroundHeight(1.0 / 0.85, 0.035), GroundHeight(1.0 / 0.9, 0.035, "direct")
+    assert filtered(one) < filtered(one, other) < filtered(other)
+    assert filtered(one, GroundHeight(1.0 / 3.0, 0.035, "direct")) == pytest.approx(filtered(one))
+    assert filtered() == pytest.approx(8.0)  # none: the speed carries on
+
+
 def test_the_speed_filter_keeps_an_acceleration_for_speed_accel_time_s():
     """Road fits of a car accelerating at 3 m/s^2 from 12 m/s (1-sigma 5 %, every 0.1 s for 5 s),
     then none (the road out of reach at speed); 20 noise draws. A random-walk speed (time 0) lags

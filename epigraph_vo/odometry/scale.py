@@ -62,28 +62,30 @@ class ScalePolicy:
         return self._speed if self._speed is not None else self.speed_prior_mps
 
     def length(self, dt: float, stamp: float | None = None, regressed: float | None = None,
-               ground: GroundHeight | None = None,
+               ground: GroundHeight | tuple[GroundHeight, ...] | None = None,
                relative: tuple[float, float] | None = None) -> float:
         """Metres travelled in ``dt`` s up to ``stamp`` (s; None: the filter is not moved in time).
 
-        ground: the road's height (``road_plane.ground_height_unit``); relative: the length and its
+        ground: the road's height (``road_plane.ground_height_unit``,
+        ``road_alignment.ground_height_direct``), or several of the same pair, which the filter
+        takes in turn, each weighed by its sigma and gated on its own; relative: the length and its
         relative 1-sigma from the keyframe's landmarks (``landmark_scale.relative_length``), which
         ``ground_plane`` measures with where the road gives nothing."""
         dt = max(float(dt), 0.0)
-        measured, rel_sigma = None, None
+        grounds = () if ground is None else (ground,) if isinstance(ground, GroundHeight) else tuple(ground)
+        measured: list[tuple[float, float]] = []  # (length, its relative 1-sigma)
         if self.policy == "regressed" and regressed is not None and regressed > 0:
-            measured, rel_sigma = float(regressed), REGRESSED_REL_SIGMA
-        elif self.policy == "ground_plane" and ground is not None and ground.height > 0:
-            measured = self.camera_height_m / ground.height
-            rel_sigma = ground.rel_sigma
-        elif self.policy == "ground_plane" and relative is not None and relative[0] > 0:
-            measured, rel_sigma = relative
+            measured = [(float(regressed), REGRESSED_REL_SIGMA)]
+        elif self.policy == "ground_plane":
+            measured = [(self.camera_height_m / g.height, g.rel_sigma) for g in grounds if g.height > 0]
+            if not measured and relative is not None and relative[0] > 0:
+                measured = [relative]
         if self.policy in ("regressed", "ground_plane"):
             self._predict(stamp)
-        if measured is not None and dt <= 0:
-            return measured
-        if measured is not None:
-            self._update(measured / dt, max(rel_sigma, MEASURED_REL_SIGMA_MIN) * measured / dt)
+        if measured and dt <= 0:
+            return measured[0][0]
+        for length, rel_sigma in measured:
+            self._update(length / dt, max(rel_sigma, MEASURED_REL_SIGMA_MIN) * length / dt)
         return self.speed * dt
 
     def _predict(self, stamp: float | None) -> None:

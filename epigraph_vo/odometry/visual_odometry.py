@@ -333,10 +333,13 @@ class VisualOdometry:
                                             min_y=odo.ground_min_y, camera_height_m=odo.camera_height_m,
                                             pitch_deg=self._road_pitch.pitch_deg)
 
-            for fit in ((direct, matched) if odo.road_direct == "first" else (matched, direct)):
-                height = fit()
-                if height is not None:
-                    break
+            if odo.road_direct == "both":
+                height = tuple(h for h in (matched(), direct()) if h is not None) or None
+            else:
+                for fit in ((direct, matched) if odo.road_direct == "first" else (matched, direct)):
+                    height = fit()
+                    if height is not None:
+                        break
             if height is None and landmarks is not None:  # built only where _uses_landmarks()
                 relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
         return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height, relative=relative)
