@@ -10,7 +10,9 @@ is the shipped behaviour; seed k > 0 re-seeds every frame's plane RANSAC from it
 reports per solver the Sim(3) ATE of each seed, their median, and the spread of the per-step
 scale: the standard deviation of ``log(|t_est| / |t_true|)`` over consecutive frames (steps
 under 5 cm left out), after removing its median (the Sim(3) scale). The relative poses are the
-same in every seed of a solver; only the metres change.
+same in every seed of a solver; only the metres change. (Under ``odometry.road_direct: first``,
+the default, the matched road, and so the seed, counts only where the aligned road gives no fit;
+``--sigma-quartiles`` then reports the aligned fits as ``direct``, whose sigma is a constant.)
 """
 from __future__ import annotations
 
@@ -53,23 +55,32 @@ def seeded(seed: int):
 
 
 class FitRecorder:
-    """Every road fit of a replay as ``(stamp, dt, fit)``: ``fit`` from ``ground_height_unit``
-    for the pair (keyframe at ``stamp - dt``, frame at ``stamp``)."""
+    """Every road fit of a replay as ``(stamp, dt, fit)``: the last fit ``_length`` made for the
+    pair (keyframe at ``stamp - dt``, frame at ``stamp``), matched (``ground_height_unit``) or
+    aligned (``ground_height_direct``): under ``odometry.road_direct: first`` the one it used."""
 
     def __init__(self):
         self.fits: list[tuple[float, float, object]] = []
 
     def __enter__(self):
+        import epigraph_vo.odometry.road_alignment as road_alignment
         import epigraph_vo.odometry.road_plane as road_plane
         import epigraph_vo.odometry.visual_odometry as vo
 
-        self._road_plane, self._vo = road_plane, vo
-        self._fit, self._length = road_plane.ground_height_unit, vo.VisualOdometry._length
+        self._road_plane, self._road_alignment, self._vo = road_plane, road_alignment, vo
+        self._fit, self._direct = road_plane.ground_height_unit, road_alignment.ground_height_direct
+        self._length = vo.VisualOdometry._length
         last = {}
 
-        def ground_height_unit(*args, **kwargs):
-            last["fit"] = self._fit(*args, **kwargs)
-            return last["fit"]
+        def recorded(fit_function):
+            def fit(*args, **kwargs):
+                result = fit_function(*args, **kwargs)
+                if result is not None:
+                    last["fit"] = result
+                return result
+            return fit
+
+        ground_height_unit, ground_height_direct = recorded(self._fit), recorded(self._direct)
 
         def _length(vo_self, matches, inl, K0, K1, estimate, dt, stamp, *rest):
             last["fit"] = None
@@ -78,10 +89,12 @@ class FitRecorder:
             return length
 
         road_plane.ground_height_unit, vo.VisualOdometry._length = ground_height_unit, _length
+        road_alignment.ground_height_direct = ground_height_direct
         return self
 
     def __exit__(self, *exc):
         self._road_plane.ground_height_unit, self._vo.VisualOdometry._length = self._fit, self._length
+        self._road_alignment.ground_height_direct = self._direct
 
     def quartiles(self, seq: Path, poses: Path, camera_height_m: float) -> list[str]:
         """Per fit method and quartile of its sigma: the rms of log(measured / true length)."""

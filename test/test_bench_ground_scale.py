@@ -27,8 +27,8 @@ def test_two_plane_seeds_and_the_sigma_quartiles_on_a_rendered_street(bench, tmp
     (row,) = [line for line in out.splitlines() if line.startswith("| magsac |")]
     ates = [float(a) for a in row.split("|")[2].split("/")]
     assert len(ates) == 2 and all(np.isfinite(a) and a < 1.0 for a in ates)  # metres, 16 frames
-    quartiles = [line for line in out.splitlines() if line.startswith("| inverse_depth |")]
-    assert 1 <= len(quartiles) <= 4
+    quartiles = [line for line in out.splitlines() if line.startswith(("| inverse_depth |", "| direct |"))]
+    assert 1 <= len(quartiles) <= 8 and any(q.startswith("| direct |") for q in quartiles)  # road_direct: first
     assert all(np.isfinite(float(q.split("|")[5])) for q in quartiles)
 
 
