@@ -55,7 +55,7 @@
       min_matches: 30  # fewer matches than this means tracking is lost for the frame
       min_inliers: 20  # fewer solver inliers than this means tracking is lost
       max_rotation_dps: 45.0  # a pair that rotates faster than this (deg/s over the time between its frames) is not believed: it is retried on the previous frame, else lost (a car's sharpest turns are 30-35 deg/s; raise it for a hand-held or flying camera)
-      max_lateral_accel_mps2: 10.0  # a pair that turns faster than this over the speed allows (rad/s; a car's tyres hold 8-10 m/s^2, so at 30 m/s 19 deg/s) is not believed: retried on the previous frame, else lost; raise it for a hand-held or flying camera
+      max_lateral_accel_mps2: 10.0  # a pair that turns faster (rad/s) than this over the scale policy's speed (m/s) is not believed: a car's tyres hold 8-10 m/s^2, 19 deg/s at 30 m/s. Retried on the previous frame, else lost; raise it for a hand-held or flying camera
       max_arc_deviation_deg: 30.0  # a pair whose camera moved farther than this plus half its rotation off the optical axis is not believed: a car drives along the arc of its turn (Scaramuzza et al., ICCV 2009), and a wrong pose of a few far inliers slides sideways. Retried on the previous frame, else lost; 90 disables it (a hand-held or flying camera)
       scale_policy: ground_plane  # ground_plane | regressed (network) | constant_speed | external
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement

@@ -227,11 +227,11 @@ class OdometryConfig:
                                     "time between its frames) is not believed: it is retried on "
                                     "the previous frame, else lost (a car's sharpest turns are "
                                     "30-35 deg/s; raise it for a hand-held or flying camera)", gt=0.0)
-    max_lateral_accel_mps2: float = param(10.0, "a pair that turns faster than this over the "
-                                          "speed allows (rad/s; a car's tyres hold 8-10 m/s^2, so "
-                                          "at 30 m/s 19 deg/s) is not believed: retried on the "
-                                          "previous frame, else lost; raise it for a hand-held or "
-                                          "flying camera", gt=0.0)
+    max_lateral_accel_mps2: float = param(10.0, "a pair that turns faster (rad/s) than this "
+                                          "over the scale policy's speed (m/s) is not believed: a "
+                                          "car's tyres hold 8-10 m/s^2, 19 deg/s at 30 m/s. "
+                                          "Retried on the previous frame, else lost; raise it for "
+                                          "a hand-held or flying camera", gt=0.0)
     max_arc_deviation_deg: float = param(30.0, "a pair whose camera moved farther than this plus "
                                          "half its rotation off the optical axis is not believed: "
                                          "a car drives along the arc of its turn (Scaramuzza et "

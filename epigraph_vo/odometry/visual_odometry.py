@@ -258,9 +258,8 @@ class VisualOdometry:
                                f"of the arc")
         if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: the road is along it
             self._road_pitch.add(estimate.R, estimate.t)
-        length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate,
-                                                                         stamp - kf.stamp, stamp, kf.landmarks,
-                                                                         (kf.image, image))
+        length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate, dt,
+                                                                         stamp, kf.landmarks, (kf.image, image))
         T_rel = relative_pose_with_length(estimate.R, estimate.t, length)
         T = kf.T_odom_cam @ T_rel
         cov = kf.covariance + self._step_covariance(kf.T_odom_cam, length, n_inliers)
