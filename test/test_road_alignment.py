@@ -92,6 +92,8 @@ def test_a_camera_pitched_down_is_measured_with_the_pitch_its_motion_shows():
     assert motion_pitch_deg(R, -t) == pytest.approx(motion_pitch_deg(R, t))  # reversing alike
     pitch = RoadPitch()
     assert pitch.pitch_deg == 0.0
+    pitch.add(R, np.zeros(3))  # no motion: no pitch, and the median stays clean
+    assert np.isnan(motion_pitch_deg(R, np.zeros(3))) and pitch.pitch_deg == 0.0
     for _ in range(3):
         pitch.add(R, t)
     heights = {p: ground_height_direct(images[0], images[1], seq.K, seq.K, R, t, min_y=0.1,

@@ -123,9 +123,12 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
 def motion_pitch_deg(R: np.ndarray, t: np.ndarray) -> float:
     """The pitch (deg, positive: the camera looks down) of the road under a camera that moved
     along it: the normal perpendicular to camera 2's centre seen from camera 1 (``-R^T t``), the
-    nearest such to the camera's down axis. Forward and reversing alike."""
+    nearest such to the camera's down axis. Forward and reversing alike; NaN without motion."""
     c = -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
-    c = c / np.linalg.norm(c)
+    norm = float(np.linalg.norm(c))
+    if not np.isfinite(norm) or norm == 0:
+        return float("nan")  # no motion, no direction
+    c = c / norm
     n = np.array([0.0, 1.0, 0.0]) - c[1] * c
     return float(np.degrees(np.arctan2(n[2], n[1])))
 
@@ -143,7 +146,9 @@ class RoadPitch:
         self._pitches: deque[float] = deque(maxlen=ROAD_PITCH_PAIRS)
 
     def add(self, R: np.ndarray, t: np.ndarray) -> None:
-        self._pitches.append(motion_pitch_deg(R, t))
+        pitch = motion_pitch_deg(R, t)
+        if np.isfinite(pitch):
+            self._pitches.append(pitch)
 
     def clear(self) -> None:
         self._pitches.clear()
