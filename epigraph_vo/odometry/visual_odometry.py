@@ -45,7 +45,7 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from epigraph_vo.geometry import invert, make_pose, so3_exp, so3_log
+from epigraph_vo.geometry import invert, make_pose, rotation_angle_deg, so3_exp, so3_log
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
@@ -240,7 +240,7 @@ class VisualOdometry:
             raise TrackingLost(f"{n_inliers} inliers < odometry.min_inliers={odo.min_inliers}")
         if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
             raise TrackingLost("solver returned a non-finite pose")
-        turned = float(np.degrees(np.linalg.norm(so3_log(estimate.R))))
+        turned = float(rotation_angle_deg(estimate.R))
         dt = max(stamp - kf.stamp, 0.0)
         if turned > odo.max_rotation_dps * dt:
             raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s is faster than "
@@ -251,12 +251,12 @@ class VisualOdometry:
                                f"odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
-        off_axis = _off_axis_deg(estimate.R, estimate.t)
-        if parallax >= ARC_MIN_FLOW_PX and off_axis > odo.max_arc_deviation_deg + turned / 2:
-            raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
-                               f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
-                               f"of the arc")
-        if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: the road is along it
+        if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
+            off_axis = _off_axis_deg(estimate.R, estimate.t)
+            if off_axis > odo.max_arc_deviation_deg + turned / 2:
+                raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
+                                   f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
+                                   f"of the arc")
             self._road_pitch.add(estimate.R, estimate.t)
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate, dt,
                                                                          stamp, kf.landmarks, (kf.image, image))
@@ -324,7 +324,7 @@ class VisualOdometry:
                                           focal_px=mean_focal(K0, K1))
 
             def direct():
-                if images is None or odo.road_direct == "none":
+                if images is None:
                     return None
                 from epigraph_vo.odometry.road_alignment import ground_height_direct
 
@@ -332,13 +332,10 @@ class VisualOdometry:
                                             min_y=odo.ground_min_y, camera_height_m=odo.camera_height_m,
                                             pitch_deg=self._road_pitch.pitch_deg)
 
-            if odo.road_direct == "both":
-                height = tuple(h for h in (matched(), direct()) if h is not None) or None
-            else:
-                for fit in ((direct, matched) if odo.road_direct == "first" else (matched, direct)):
-                    height = fit()
-                    if height is not None:
-                        break
+            fits = {"first": (direct, matched), "both": (matched, direct), "fallback": (matched, direct),
+                    "none": (matched,)}[odo.road_direct]
+            answers = (h for h in (fit() for fit in fits) if h is not None)  # lazily: first stops early
+            height = (tuple(answers) or None) if odo.road_direct == "both" else next(answers, None)
             if height is None and landmarks is not None:  # built only where _uses_landmarks()
                 relative = relative_length(landmarks, matches.kpts0[inl], x1, x2, estimate.R, estimate.t)
         return self.scale.length(dt, stamp, regressed=estimate.scale, ground=height, relative=relative)
