@@ -19,6 +19,8 @@ gives the height (as the dense road fit of Song and Chandraker, CVPR 2014, with 
 """
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 
 from epigraph_vo.odometry.road_plane import GroundHeight
@@ -141,8 +143,6 @@ class RoadPitch:
     a change of slope within the window."""
 
     def __init__(self):
-        from collections import deque
-
         self._pitches: deque[float] = deque(maxlen=ROAD_PITCH_PAIRS)
 
     def add(self, R: np.ndarray, t: np.ndarray) -> None:
@@ -182,12 +182,15 @@ def _road_pixels(shape, K: np.ndarray, n: np.ndarray, min_y: float, camera_heigh
 
 
 def _at_most(cv2, image: np.ndarray, K: np.ndarray, side: int) -> tuple[np.ndarray, np.ndarray]:
-    """The image downscaled so its longer side is at most ``side`` px, and its intrinsics."""
+    """The image downscaled so its longer side is at most ``side`` px (the matcher's
+    ``working_size``), and its intrinsics."""
+    from epigraph_vo.matching.base import working_size
+
     h, w = image.shape[:2]
-    s = side / max(h, w)
-    if s >= 1.0:
+    h2, w2 = working_size(h, w, side)
+    if (h2, w2) == (h, w):
         return image, np.asarray(K, dtype=float)
-    small = cv2.resize(image, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA)
+    small = cv2.resize(image, (w2, h2), interpolation=cv2.INTER_AREA)
     sx, sy = small.shape[1] / w, small.shape[0] / h  # pixel centres: u' + 0.5 = (u + 0.5) s
     S = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
     return small, S @ np.asarray(K, dtype=float)
