@@ -57,6 +57,8 @@
       max_rotation_dps: 45.0  # a pair that rotates faster than this (deg/s over the time between its frames) is not believed: it is retried on the previous frame, else lost (a car's sharpest turns are 30-35 deg/s; raise it for a hand-held or flying camera)
       max_lateral_accel_mps2: 10.0  # a pair that turns faster (rad/s) than this over the scale policy's speed (m/s) is not believed: a car's tyres hold 8-10 m/s^2, 19 deg/s at 30 m/s. Retried on the previous frame, else lost; raise it for a hand-held or flying camera
       max_arc_deviation_deg: 30.0  # a pair whose camera moved farther than this plus half its rotation off the optical axis is not believed: a car drives along the arc of its turn (Scaramuzza et al., ICCV 2009), and a wrong pose of a few far inliers slides sideways. Retried on the previous frame, else lost; 90 disables it (a hand-held or flying camera)
+      guided_retry: true  # where a frame is lost on the keyframe and on the previous frame, match it once more against the nearer of the two among the candidates near the epipolar lines of the motion constant velocity predicts (at highway speed 1 s apart, 2-3x the inliers of the plain ratio test); the matchers with descriptors (sift)
+      guided_band_px: 8.0  # guided_retry: the band either side of a predicted epipolar line, in pixels of the matcher's working image
       scale_policy: ground_plane  # ground_plane | regressed (network) | constant_speed | external
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)

@@ -239,6 +239,14 @@ class OdometryConfig:
                                          "slides sideways. Retried on the previous frame, else "
                                          "lost; 90 disables it (a hand-held or flying camera)",
                                          gt=0.0, le=90.0)
+    guided_retry: bool = param(True, "where a frame is lost on the keyframe and on the previous "
+                               "frame, match it once more against the nearer of the two among "
+                               "the candidates near the epipolar lines of the motion constant "
+                               "velocity predicts (at highway speed 1 s apart, 2-3x the inliers "
+                               "of the plain ratio test); the matchers with descriptors (sift)")
+    guided_band_px: float = param(8.0, "guided_retry: the band either side of a predicted "
+                                  "epipolar line, in pixels of the matcher's working image",
+                                  gt=0.0)
     scale_policy: str = param("ground_plane", "ground_plane | regressed (network) | constant_speed | "
                               "external", choices=("ground_plane", "regressed", "constant_speed",
                                                    "external"))

@@ -108,3 +108,32 @@ def test_flann_search_finds_nearly_the_same_matches(pair):
     assert _true_fraction(approx, pair) > 0.9
     with pytest.raises(MatchingError, match="sift_search 'lsh'"):
         make_matcher(MatcherConfig(sift_search="lsh"))
+
+
+def test_matches_guided_by_a_predicted_motion_find_the_wide_baseline_pair_the_ratio_test_refuses():
+    """Highway frames 1 s (30 m) apart: the plain ratio test keeps under 20 matches on the true
+    geometry; searched along the epipolar lines of that motion it keeps twice as many, each
+    within the band of its line. A dense matcher has no descriptors to search so: None."""
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import invert
+    from epigraph_vo.matching.base import Matcher
+
+    seq = StreetSequence(300, seed=3, route="turns_highway")
+    a, b = seq[210], seq[220]
+    T_rel = invert(seq.poses[210]) @ seq.poses[220]
+    K_inv = np.linalg.inv(seq.K)
+    F = K_inv.T @ essential_from_relative_pose(T_rel) @ K_inv
+    m = make_matcher(MatcherConfig(name="sift"))
+    plain = m.match_frames(0, a.image, 1, b.image)
+    guided = m.match_frames_guided(0, a.image, 1, b.image, F, 8.0)
+
+    def on_geometry(matches):
+        E = essential_from_relative_pose(T_rel)
+        x0, x1 = normalize_points(matches.kpts0, seq.K), normalize_points(matches.kpts1, seq.K)
+        return int(np.count_nonzero(sampson_distance(E, x0, x1) < 1e-5))
+
+    assert on_geometry(plain) < 20 <= 40 <= on_geometry(guided)
+    lines = np.column_stack([guided.kpts0, np.ones(len(guided))]) @ F.T
+    d = np.abs(np.sum(lines * np.column_stack([guided.kpts1, np.ones(len(guided))]), axis=1))
+    assert np.all(d / np.linalg.norm(lines[:, :2], axis=1) < 8.0)  # working = original size here
+    assert Matcher.match_frames_guided(m, 0, a.image, 1, b.image, F, 8.0) is None

@@ -361,6 +361,49 @@ def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
     assert _off_axis_deg(R, -R @ c) == pytest.approx(np.degrees(np.arctan2(1.2, 0.3)), abs=3.0)
 
 
+def test_a_frame_whose_pair_is_not_believed_is_the_keyframe_the_next_frame_is_tracked_against():
+    """The sideways frame of the test above is lost (its pair is off the arc), but its image is
+    good: the odometry restarts on it, so the frame 1 m ahead of it is tracked against it (its
+    motion measured, straight ahead), not predicted a second time and made the new keyframe."""
+    from epigraph_vo.data.frame import Frame
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import make_pose
+
+    seq = StreetSequence(2, seed=5)
+    start = seq.poses_scene[0]
+    crab = start @ make_pose(np.eye(3), [1.2, 0.0, 0.3])
+    ahead = crab @ make_pose(np.eye(3), [0.0, 0.0, 1.0])
+    images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in (start, crab, ahead)]
+    vo = VisualOdometry(classical())
+    first, lost, after = (vo.process(Frame(0.1 * i, image, seq.K)) for i, image in enumerate(images))
+    assert lost.lost and lost.is_keyframe and "tracking restarts on this frame" in lost.message
+    assert lost.covariance[0, 0] >= 1e5 and lost.keyframe_id == lost.frame_id
+    assert not after.lost and after.keyframe_id == lost.frame_id, after.message
+    c = after.T_kf_cam[:3, 3]
+    assert np.degrees(np.arccos(c[2] / np.linalg.norm(c))) < 3.0  # straight ahead, in the lost frame's camera
+
+
+def test_a_highway_frame_the_plain_match_loses_is_tracked_along_the_predicted_motion():
+    """Highway frames 1 s (30 m) apart: the third has 12 inliers with the second, fewer than
+    ``min_inliers``. Matched again along the epipolar lines of the motion constant velocity
+    predicts, it is tracked, in the true direction; without ``guided_retry`` it is lost."""
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import invert
+
+    seq = StreetSequence(300, seed=3, route="turns_highway")
+    frames = [seq[i] for i in (190, 200, 210)]
+    truth = (invert(seq.poses[200]) @ seq.poses[210])[:3, 3]
+    for guided in (True, False):
+        vo = VisualOdometry(classical(**({} if guided else {"guided_retry": False})))
+        *tracked, est = (vo.process(f) for f in frames)
+        assert not any(e.lost for e in tracked)
+        assert est.lost != guided, est.message
+        if guided:
+            assert "matched again along the predicted motion's epipolar lines" in est.message
+            c = est.T_kf_cam[:3, 3]
+            assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 2.0
+
+
 def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
     """Keyframe A, keyframe B 1.5 m ahead, a frame 2.0 m beyond B: B's landmarks (its inliers
     triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free

@@ -163,6 +163,17 @@ class Matcher:
         m = self._match_features(d0.features, d1.features).top(self.max_matches)
         return Matches(to_original(m.kpts0, d0.scale), to_original(m.kpts1, d1.scale), m.conf)
 
+    def match_frames_guided(self, id0: Hashable, img0: np.ndarray, id1: Hashable, img1: np.ndarray,
+                            F: np.ndarray, band_px: float) -> Matches | None:
+        """Match two frames among the candidates near the epipolar lines of a predicted motion
+        (``F``: fundamental matrix, ``x1^T F x0 = 0`` in original pixels): each keypoint of frame 0
+        takes its nearest descriptor among frame 1's keypoints within ``band_px`` px of its line
+        in the working image, by the ratio test among those only. At a wide baseline the nearest
+        descriptor over the whole image is often a look-alike, so the plain ratio test refuses
+        the true match; within the band there are few look-alikes. None: the matcher has no
+        descriptors to search so (the dense ones)."""
+        return None
+
     def match(self, img0: np.ndarray, img1: np.ndarray) -> Matches:
         """Match two images without touching the cache."""
         return self.match_frames(None, img0, None, img1)

@@ -45,7 +45,8 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from epigraph_vo.geometry import invert, make_pose, rotation_angle_deg, so3_exp, so3_log
+from epigraph_vo.geometry import (essential_from_relative_pose, invert, make_pose, rotation_angle_deg, so3_exp,
+                                  so3_log)
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
@@ -166,16 +167,18 @@ class VisualOdometry:
         if broken:
             self._break()
         refined: dict[int, np.ndarray] = {}
+        usable = None  # the frame's (image, K) once they have passed their checks
         try:
             refined = self._apply_refinements()
             image, K = _checked_image_and_K(frame)
+            usable = (image, K)
             self._adopt_prefetched(frame)
             if self.keyframes.newest is None:
                 est = self._initialize(stamp, image, K)
             else:
                 est = self._track(stamp, image, K)
         except TrackingLost as why:
-            est = self._lost(stamp, str(why))
+            est = self._lost(stamp, str(why), usable)
         except Exception as exc:  # noqa: BLE001 - a robot must keep its odometry running
             self._warnings.warning(exception_kind("odometry", exc), "odometry: unexpected "
                                    f"{type(exc).__name__}: {exc}; predicting with constant velocity",
@@ -204,29 +207,57 @@ class VisualOdometry:
                                 keyframe_id=self._frame_id, T_kf_cam=np.eye(4), kf_covariance=np.zeros((6, 6)))
 
     def _track(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
-        """Track against the newest keyframe; where that is lost, against the previous frame."""
+        """Track against the newest keyframe; where that is lost, against the previous frame;
+        where that is lost too, against the nearer of the two again, with matches guided by the
+        predicted motion (``odometry.guided_retry``)."""
         kf, previous = self.keyframes.newest, self._previous
         try:
             return self._track_against(kf, stamp, image, K)
         except TrackingLost as why:
-            if previous is None or previous.frame_id == kf.frame_id:
-                raise
+            failures = [str(why)]
+        if previous is not None and previous.frame_id != kf.frame_id:
             try:
                 est = self._track_against(previous, stamp, image, K, retry=True)
+                est.message = f"retried on the previous frame {previous.frame_id} ({failures[0]})"
+                return est
             except TrackingLost as again:
-                raise TrackingLost(f"{why}; on the previous frame too: {again}") from None
-            est.message = f"retried on the previous frame {previous.frame_id} ({why})"
-            return est
+                failures.append(f"on the previous frame too: {again}")
+        reference = previous if previous is not None else kf
+        guided = self._guided_matches(reference, stamp, image, K) if self.config.odometry.guided_retry else None
+        if guided is not None:
+            try:
+                est = self._track_against(reference, stamp, image, K, retry=reference is not kf, matches=guided)
+                est.message = (f"matched again along the predicted motion's epipolar lines, on frame "
+                               f"{reference.frame_id} ({'; '.join(failures)})")
+                return est
+            except TrackingLost as again:
+                failures.append(f"with matches guided by the predicted motion too: {again}")
+        raise TrackingLost("; ".join(failures))
+
+    def _guided_matches(self, ref: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray):
+        """The matches of ``ref`` and this frame near the epipolar lines of the motion
+        constant velocity predicts (``odometry.guided_band_px``); None without a prediction
+        (no good step yet, or standing still) or where the matcher cannot search so."""
+        if self._velocity is None:
+            return None
+        T_rel = invert(ref.T_odom_cam) @ self._predict(stamp)  # this camera in ref's
+        if np.linalg.norm(T_rel[:3, 3]) < 1e-9:
+            return None
+        F = np.linalg.inv(K).T @ essential_from_relative_pose(T_rel) @ np.linalg.inv(ref.K)
+        return self.matcher.match_frames_guided(ref.frame_id, ref.image, self._frame_id, image, F,
+                                                self.config.odometry.guided_band_px)
 
     def _track_against(self, kf: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray,
-                       retry: bool = False) -> OdometryEstimate:
+                       retry: bool = False, matches=None) -> OdometryEstimate:
         """Steps 1-5 against reference ``kf``; ``retry``: ``kf`` is the previous frame, not a
-        keyframe, and this frame becomes one (the mapper restarts there)."""
+        keyframe, and this frame becomes one (the mapper restarts there); ``matches``: the pair's,
+        where they were found otherwise (guided) than by the matcher's plain search."""
         odo = self.config.odometry
         timing: dict[str, float] = {}
 
         t0 = time.perf_counter()
-        matches = self.matcher.match_frames(kf.frame_id, kf.image, self._frame_id, image)
+        if matches is None:
+            matches = self.matcher.match_frames(kf.frame_id, kf.image, self._frame_id, image)
         timing["matching"] = ms_since(t0)
         if len(matches) < odo.min_matches:
             raise TrackingLost(f"{len(matches)} matches < odometry.min_matches={odo.min_matches}")
@@ -285,8 +316,11 @@ class VisualOdometry:
                                 n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing,
                                 keyframe_id=kf.frame_id, T_kf_cam=T_rel, kf_covariance=rel_cov)
 
-    def _lost(self, stamp: float, why: str) -> OdometryEstimate:
-        """Constant-velocity prediction, a large covariance, and a keyframe re-initialization."""
+    def _lost(self, stamp: float, why: str, usable: tuple[np.ndarray, np.ndarray] | None = None) -> OdometryEstimate:
+        """Constant-velocity prediction, a large covariance, and a keyframe re-initialization:
+        on this frame where its image is ``usable`` (its pair failed, not the frame), so the next
+        frame is tracked against it; otherwise on the next usable frame. Either way one frame's
+        motion is predicted, not two."""
         T = self._predict(stamp)
         delta = invert(self._last_T) @ T
         odo = self.config.odometry
@@ -297,7 +331,16 @@ class VisualOdometry:
         self._previous = None
         cov = np.eye(6) * odo.lost_sigma ** 2
         log.debug("odometry: tracking lost at %.3f: %s", stamp, why)
-        return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
+        if usable is None:
+            return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
+        image, K = usable
+        self._add_keyframe(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
+        self._previous = self.keyframes.newest
+        if self.mapper is not None:
+            self.mapper.start(self._frame_id, T, K)
+        return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, is_keyframe=True,
+                                message=f"{why}; tracking restarts on this frame",
+                                keyframe_id=self._frame_id, T_kf_cam=np.eye(4), kf_covariance=np.zeros((6, 6)))
 
     # -- helpers -------------------------------------------------------------------------------
 
