@@ -239,6 +239,12 @@ class OdometryConfig:
                                          "slides sideways. Retried on the previous frame, else "
                                          "lost; 90 disables it (a hand-held or flying camera)",
                                          gt=0.0, le=90.0)
+    max_reverse_mps: float = param(3.0, "a pair whose camera moved backwards while the measured "
+                                   "speed (the scale policy's filter, or the external speed) is "
+                                   "above this is not believed: a car stops before it reverses, "
+                                   "and a wrong pose of far inliers at speed can flip its "
+                                   "translation. Retried as the other gates; raise it for a "
+                                   "hand-held or flying camera, or one that looks backwards", gt=0.0)
     guided_retry: bool = param(True, "where a frame is lost on the keyframe and on the previous "
                                "frame, match it once more against the nearer of the two among "
                                "the candidates near the epipolar lines of the motion constant "

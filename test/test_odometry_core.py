@@ -361,6 +361,27 @@ def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
     assert _off_axis_deg(R, -R @ c) == pytest.approx(np.degrees(np.arctan2(1.2, 0.3)), abs=3.0)
 
 
+def test_a_car_that_moves_backwards_at_speed_is_not_believed(street):
+    """The street played backwards (frame 6, then frame 3): the camera reverses. At a measured
+    10 m/s no car does (``max_reverse_mps`` 3), and the pair is not believed; at 1 m/s, or
+    where the speed is only the prior (``constant_speed``), it is tracked, backwards."""
+    from epigraph_vo.odometry.visual_odometry import _reverses
+
+    frames = [Frame(0.0, street[6].image, street.K), Frame(0.1, street[3].image, street.K)]
+    for policy, speed, lost in (("external", 10.0, True), ("external", 1.0, False), ("constant_speed", None, False)):
+        vo = VisualOdometry(classical(scale_policy=policy))
+        if speed is not None:
+            vo.scale.set_external_speed(speed)
+        vo.process(frames[0])
+        est = vo.process(frames[1])
+        assert est.lost == lost, (policy, speed, est.message)
+        if lost:
+            assert "moved backwards at 10.0 m/s" in est.message and "max_reverse_mps=3" in est.message
+        else:
+            R = est.T_kf_cam[:3, :3].T
+            assert _reverses(R, -R @ est.T_kf_cam[:3, 3]) and est.T_kf_cam[2, 3] < 0
+
+
 def test_a_frame_whose_pair_is_not_believed_is_the_keyframe_the_next_frame_is_tracked_against():
     """The sideways frame of the test above is lost (its pair is off the arc), but its image is
     good: the odometry restarts on it, so the frame 1 m ahead of it is tracked against it (its

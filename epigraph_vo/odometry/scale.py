@@ -58,6 +58,11 @@ class ScalePolicy:
         self._refused = 0  # measurements refused in a row
 
     @property
+    def measured(self) -> bool:
+        """Whether :attr:`speed` comes from a measurement (or an external speed), not the prior."""
+        return self._speed is not None
+
+    @property
     def speed(self) -> float:
         return self._speed if self._speed is not None else self.speed_prior_mps
 

@@ -288,6 +288,9 @@ class VisualOdometry:
                 raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
                                    f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
                                    f"of the arc")
+            if _reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
+                raise TrackingLost(f"moved backwards at {speed:.1f} m/s, faster than "
+                                   f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses")
             self._road_pitch.add(estimate.R, estimate.t)
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate, dt,
                                                                          stamp, kf.landmarks, (kf.image, image))
@@ -509,6 +512,11 @@ def _off_axis_deg(R: np.ndarray, t: np.ndarray) -> float:
     c = -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
     norm = float(np.linalg.norm(c))
     return float(np.degrees(np.arccos(min(abs(c[2]) / norm, 1.0)))) if norm > 0 else 0.0
+
+
+def _reverses(R: np.ndarray, t: np.ndarray) -> bool:
+    """Camera 2's centre (``-R^T t`` in camera 1) lies behind camera 1: the camera moved backwards."""
+    return float((-np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float))[2]) < 0.0
 
 
 def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np.ndarray:
