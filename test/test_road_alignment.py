@@ -115,3 +115,22 @@ def test_a_candidate_plane_through_camera_2_gives_no_error():
     t = np.array([0.0, -d, np.sqrt(1 - d * d)])  # n . t = -d: det(I + t n^T / d) = 0
     fit = ground_height_direct(img, img, K, K, np.eye(3), t, min_y=0.1, camera_height_m=1.65)
     assert fit is None or np.isfinite(fit.height)
+
+
+def test_a_weaker_correlation_is_a_less_sure_fit(street):
+    """The aligned fit's sigma is ROAD_REL_SIGMA where its best correlation is sure (0.7 and
+    above) and grows below it: the fits of a street blurred out of focus in image 2 correlate
+    less, and are weighed less by the speed filter."""
+    import cv2
+
+    from epigraph_vo.odometry.road_alignment import ROAD_REL_SIGMA, ROAD_SURE_NCC, _rel_sigma
+
+    assert _rel_sigma(0.95) == _rel_sigma(ROAD_SURE_NCC) == ROAD_REL_SIGMA
+    assert ROAD_REL_SIGMA < _rel_sigma(0.6) < _rel_sigma(0.4)
+    img1, img2, R, t, _ = _pair(street, 0, 1)
+    sure = ground_height_direct(img1, img2, street.K, street.K, R, t, min_y=0.1, camera_height_m=CAMERA_HEIGHT)
+    noisy = np.clip(img2 + np.random.default_rng(0).normal(0, 60, img2.shape), 0, 255).astype(np.uint8)
+    weak = ground_height_direct(img1, cv2.GaussianBlur(noisy, (0, 0), 1.0), street.K, street.K, R, t, min_y=0.1,
+                                camera_height_m=CAMERA_HEIGHT)
+    assert sure is not None and weak is not None
+    assert sure.rel_sigma < weak.rel_sigma

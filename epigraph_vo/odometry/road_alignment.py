@@ -44,6 +44,13 @@ ROAD_MIN_NCC = 0.3  # a weaker best correlation is no fit
 # apart: 1.4826 times 3 % covers the wide baselines. The gross errors (none of 30 fits at 1 frame,
 # 2 at 5, 5 at 10) are the speed filter's gate to refuse.
 ROAD_REL_SIGMA = 0.045
+# ... where the best correlation is at least ROAD_SURE_NCC; below it the sigma grows by
+# ROAD_SIGMA_PER_NCC per unit of correlation. In the fits of the three tuning drives at 1, 5 and
+# 10 frames apart, under the odometry's own poses (1,331 fits), the robust spread of the error is
+# 3 % above a peak of 0.7, 5 % at 0.6-0.7, 11 % at 0.4-0.6 and 22 % under 0.4 (where 20-36 % of
+# the fits err by more than 25 %): a weak fit nudges the speed filter, a sure one moves it.
+ROAD_SURE_NCC = 0.7
+ROAD_SIGMA_PER_NCC = 0.5
 
 
 def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray, K2: np.ndarray,
@@ -119,7 +126,12 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         curvature = s0 - 2 * s1 + s2
         if curvature < 0:
             log_d += 0.5 * (s0 - s2) / curvature * (fine[1] - fine[0])
-    return GroundHeight(float(np.exp(log_d)), ROAD_REL_SIGMA, "direct")
+    return GroundHeight(float(np.exp(log_d)), _rel_sigma(float(fine_scores[k])), "direct")
+
+
+def _rel_sigma(peak: float) -> float:
+    """The aligned fit's relative 1-sigma at its best correlation ``peak``."""
+    return ROAD_REL_SIGMA + ROAD_SIGMA_PER_NCC * max(ROAD_SURE_NCC - peak, 0.0)
 
 
 def motion_pitch_deg(R: np.ndarray, t: np.ndarray) -> float:
