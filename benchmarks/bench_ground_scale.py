@@ -12,7 +12,7 @@ scale: the standard deviation of ``log(|t_est| / |t_true|)`` over consecutive fr
 under 5 cm left out), after removing its median (the Sim(3) scale). The relative poses are the
 same in every seed of a solver; only the metres change. (Under ``odometry.road_direct: first``,
 the default, the matched road, and so the seed, counts only where the aligned road gives no fit;
-``--sigma-quartiles`` then reports the aligned fits as ``direct``, whose sigma is a constant.)
+``--sigma-quartiles`` then reports the aligned fits as ``direct``, whose sigma follows its correlation peak.)
 """
 from __future__ import annotations
 
