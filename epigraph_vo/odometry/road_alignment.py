@@ -46,7 +46,7 @@ ROAD_MIN_NCC = 0.3  # a weaker best correlation is no fit
 ROAD_REL_SIGMA = 0.045
 # ... where the best correlation is at least ROAD_SURE_NCC; below it the sigma grows by
 # ROAD_SIGMA_PER_NCC per unit of correlation. In the fits of the three tuning drives at 1, 5 and
-# 10 frames apart, under the odometry's own poses (1,331 fits), the robust spread of the error is
+# 10 frames apart, under the odometry's own poses (1,319 fits), the robust spread of the error is
 # 3 % above a peak of 0.7, 5 % at 0.6-0.7, 11 % at 0.4-0.6 and 22 % under 0.4 (where 20-36 % of
 # the fits err by more than 25 %): a weak fit nudges the speed filter, a sure one moves it.
 ROAD_SURE_NCC = 0.7
