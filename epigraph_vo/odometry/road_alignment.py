@@ -126,7 +126,8 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         curvature = s0 - 2 * s1 + s2
         if curvature < 0:
             log_d += 0.5 * (s0 - s2) / curvature * (fine[1] - fine[0])
-    return GroundHeight(float(np.exp(log_d)), _rel_sigma(float(fine_scores[k])), "direct")
+    peak = float(fine_scores[k])
+    return GroundHeight(float(np.exp(log_d)), _rel_sigma(peak), "direct", peak)
 
 
 def _rel_sigma(peak: float) -> float:
