@@ -8,15 +8,15 @@ Torch twins for the network live in :mod:`epigraph_vo.geometry.torch_ops`.
 from epigraph_vo.geometry.camera import PinholeCamera, mean_focal, normalize_points
 from epigraph_vo.geometry.rotation import (canonical_quat, quat_to_rot, rot_to_quat,
                                            rotation_angle_deg, so3_exp, so3_log)
-from epigraph_vo.geometry.se3 import (compose, essential_from_relative_pose, essential_from_Rt,
-                                      invert, make_pose, relative_pose, skew)
+from epigraph_vo.geometry.se3 import (camera2_centre, compose, essential_from_relative_pose,
+                                      essential_from_Rt, invert, make_pose, relative_pose, skew)
 from epigraph_vo.geometry.epipolar import (EpipolarError, decompose_essential, eight_point,
                                            hartley_normalization, project_to_essential,
                                            recover_relative_pose, sampson_distance)
 
 __all__ = [
     "PinholeCamera", "mean_focal", "normalize_points", "canonical_quat", "quat_to_rot", "rot_to_quat",
-    "rotation_angle_deg", "so3_exp", "so3_log", "compose", "essential_from_relative_pose",
+    "rotation_angle_deg", "so3_exp", "so3_log", "camera2_centre", "compose", "essential_from_relative_pose",
     "essential_from_Rt", "invert", "make_pose", "relative_pose", "skew", "EpipolarError",
     "decompose_essential", "eight_point", "hartley_normalization", "project_to_essential",
     "recover_relative_pose", "sampson_distance",

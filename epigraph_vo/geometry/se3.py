@@ -38,6 +38,11 @@ def relative_pose(T_w_1: np.ndarray, T_w_2: np.ndarray) -> np.ndarray:
     return invert(T_w_1) @ np.asarray(T_w_2, dtype=float)
 
 
+def camera2_centre(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Camera 2's centre in camera 1 for the point map ``X_2 = R X_1 + t``: ``-R^T t``."""
+    return -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """``[..., 3]`` -> ``[..., 3, 3]`` with ``skew(a) @ b == cross(a, b)``."""
     v = np.asarray(v, dtype=float)

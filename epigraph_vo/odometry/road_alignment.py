@@ -23,6 +23,7 @@ from collections import deque
 
 import numpy as np
 
+from epigraph_vo.geometry import camera2_centre
 from epigraph_vo.odometry.road_plane import GroundHeight
 
 ROAD_HALF_WIDTH_M = 4.0  # the compared road: this far either side of the camera's track
@@ -139,7 +140,7 @@ def motion_pitch_deg(R: np.ndarray, t: np.ndarray) -> float:
     """The pitch (deg, positive: the camera looks down) of the road under a camera that moved
     along it: the normal perpendicular to camera 2's centre seen from camera 1 (``-R^T t``), the
     nearest such to the camera's down axis. Forward and reversing alike; NaN without motion."""
-    c = -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
+    c = camera2_centre(R, t)
     norm = float(np.linalg.norm(c))
     if not np.isfinite(norm) or norm == 0:
         return float("nan")  # no motion, no direction

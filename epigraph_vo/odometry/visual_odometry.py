@@ -45,8 +45,8 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from epigraph_vo.geometry import (essential_from_relative_pose, invert, make_pose, rotation_angle_deg, so3_exp,
-                                  so3_log)
+from epigraph_vo.geometry import (camera2_centre, essential_from_relative_pose, invert, make_pose,
+                                  rotation_angle_deg, so3_exp, so3_log)
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
@@ -195,12 +195,9 @@ class VisualOdometry:
     def _initialize(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
         """First frame, or the first usable frame after a loss: a keyframe at the current pose."""
         T = self._predict(stamp) if self._last_stamp is not None else self._last_T
-        self._add_keyframe(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
-        if self.mapper is not None:
-            self.mapper.start(self._frame_id, T, K)
+        self._start_keyframe(stamp, image, K, T)
         delta = invert(self._last_T) @ T
         self._remember(stamp, T, self._last_cov, None)
-        self._previous = self.keyframes.newest
         unknown = np.eye(6) * self.config.odometry.lost_sigma ** 2
         return OdometryEstimate(stamp, T.copy(), self._last_cov.copy(), delta, unknown,
                                 is_keyframe=True, message="keyframe initialized",
@@ -322,8 +319,8 @@ class VisualOdometry:
     def _lost(self, stamp: float, why: str, usable: tuple[np.ndarray, np.ndarray] | None = None) -> OdometryEstimate:
         """Constant-velocity prediction, a large covariance, and a keyframe re-initialization:
         on this frame where its image is ``usable`` (its pair failed, not the frame), so the next
-        frame is tracked against it; otherwise on the next usable frame. Either way one frame's
-        motion is predicted, not two."""
+        frame's motion is measured against it and only this one's is predicted; otherwise on the
+        next usable frame, whose pose is predicted too."""
         T = self._predict(stamp)
         delta = invert(self._last_T) @ T
         odo = self.config.odometry
@@ -336,11 +333,7 @@ class VisualOdometry:
         log.debug("odometry: tracking lost at %.3f: %s", stamp, why)
         if usable is None:
             return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
-        image, K = usable
-        self._add_keyframe(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
-        self._previous = self.keyframes.newest
-        if self.mapper is not None:
-            self.mapper.start(self._frame_id, T, K)
+        self._start_keyframe(stamp, *usable, T)
         return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, is_keyframe=True,
                                 message=f"{why}; tracking restarts on this frame",
                                 keyframe_id=self._frame_id, T_kf_cam=np.eye(4), kf_covariance=np.zeros((6, 6)))
@@ -405,6 +398,13 @@ class VisualOdometry:
             log.debug("odometry: prefetched description failed", exc_info=True)
             return
         self.matcher.remember(self._frame_id, described)
+
+    def _start_keyframe(self, stamp: float, image: np.ndarray, K: np.ndarray, T: np.ndarray) -> None:
+        """This frame, at pose ``T``, becomes the keyframe tracking (and the mapper) starts from."""
+        self._add_keyframe(Keyframe(self._frame_id, stamp, image, K, T, self._last_cov.copy()))
+        if self.mapper is not None:
+            self.mapper.start(self._frame_id, T, K)
+        self._previous = self.keyframes.newest
 
     def _add_keyframe(self, kf: Keyframe) -> None:
         self.keyframes.add(kf)
@@ -509,14 +509,14 @@ def _landmarks(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndar
 def _off_axis_deg(R: np.ndarray, t: np.ndarray) -> float:
     """The angle between the line of camera 2's centre seen from camera 1 (``-R^T t``) and camera
     1's optical axis, deg: forward or reversing alike. On a car's arc it is half the turn."""
-    c = -np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float)
+    c = camera2_centre(R, t)
     norm = float(np.linalg.norm(c))
     return float(np.degrees(np.arccos(min(abs(c[2]) / norm, 1.0)))) if norm > 0 else 0.0
 
 
 def _reverses(R: np.ndarray, t: np.ndarray) -> bool:
-    """Camera 2's centre (``-R^T t`` in camera 1) lies behind camera 1: the camera moved backwards."""
-    return float((-np.asarray(R, dtype=float).T @ np.asarray(t, dtype=float))[2]) < 0.0
+    """Camera 2's centre lies behind camera 1: the camera moved backwards."""
+    return float(camera2_centre(R, t)[2]) < 0.0
 
 
 def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np.ndarray:
