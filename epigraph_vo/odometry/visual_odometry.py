@@ -10,14 +10,17 @@ One class, one verb (``process``), as KISS-ICP's ``register_frame``. The steps o
 
 A frame the newest keyframe cannot be tracked against (too wide a baseline: a sharp turn, a
 long step at speed) is retried against the previous frame, the closest view there is; where that
-succeeds the frame becomes a keyframe, and the message says so.
+succeeds the frame becomes a keyframe, and the message says so. Where that fails too, the frame
+is matched once more along the epipolar lines of the motion constant velocity predicts
+(``odometry.guided_retry``), and the pair goes through the same solver and gates.
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
 ``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed, a
-step off the arc of its turn by more than ``odometry.max_arc_deviation_deg``, a bad image, an
-internal error) never raises: the pose is a constant-velocity prediction, the covariance is made
-large, the estimate is flagged ``lost`` and the next usable frame re-initializes the keyframe
-there.
+step off the arc of its turn by more than ``odometry.max_arc_deviation_deg``, a step backwards at
+more than ``odometry.max_reverse_mps``, a bad image, an internal error) never raises: the pose is
+a constant-velocity prediction, the covariance is made large and the estimate is flagged
+``lost``. Where the frame's image is usable it becomes the keyframe the next frame is tracked
+against; otherwise the next usable frame re-initializes the keyframe there.
 
 Time is the frames' capture stamps, which must increase:
 
