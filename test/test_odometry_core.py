@@ -124,6 +124,20 @@ def test_the_speed_filter_weighs_a_road_fit_by_its_sigma_and_refuses_a_wild_one(
     assert f.speed == 10.0  # the prior again
 
 
+def test_a_fit_a_factor_off_is_refused_where_the_filter_is_unsure_in_metres_per_second():
+    """1.0 s between frames: the filter's speed of 9 m/s is unsure by 4 m/s (the acceleration of
+    a second), so a road fit of 0.45 m/s with its 0.08 m/s sigma lies within 3 sigmas in m/s. As a
+    ratio it is 20x, 6 relative sigmas off: it is refused, and 8 m/s is taken."""
+    from epigraph_vo.odometry.road_plane import GroundHeight
+
+    f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=4.0, speed_accel_time_s=0.0)
+    f.length(1.0, 0.0, ground=GroundHeight(1.0 / 9.0, 0.045))
+    sd = np.hypot(0.045 * 9.0, 4.0)  # after the prediction to t = 1 s
+    assert abs(0.45 - 9.0) < 3 * np.hypot(sd, 0.18 * 0.45)  # the gate in m/s alone would take it
+    assert f.length(1.0, 1.0, ground=GroundHeight(1.0 / 0.45, 0.18)) == pytest.approx(9.0)
+    assert 8.0 < f.length(1.0, 2.0, ground=GroundHeight(1.0 / 8.0, 0.045)) < 8.2
+
+
 def test_two_road_fits_of_one_pair_are_taken_in_turn_each_by_its_sigma():
     """``odometry.road_direct: both``: the matched and the aligned road of one pair. Two equally
     sure fits give the speed one fit would give updated twice (their mean, surer); a wild one

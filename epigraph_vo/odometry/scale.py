@@ -10,8 +10,13 @@ from epigraph_vo.odometry.road_plane import GroundHeight
 
 MEASURED_REL_SIGMA_MIN = 0.02  # no length measurement is trusted to better than this share
 REGRESSED_REL_SIGMA = 0.1  # the network's regressed magnitude: 1-sigma as a share of it
-GATE_SIGMAS = 3.0  # a speed this many sigmas off the filter's is refused ...
+GATE_SIGMAS = 3.0  # a speed this many sigmas off the filter's (in m/s) is refused ...
 MAX_REFUSED = 3  # ... unless it is the 4th in a row: then the filter starts again from it
+# ... and a speed this many sigmas off the filter's as a ratio (in log) is refused too: a road fit
+# errs by a factor, and a second without a measurement leaves the filter unsure by metres per
+# second. Wider than GATE_SIGMAS, which it would otherwise tighten for a low measurement (the log
+# is steeper below): on the sample bag one such fit, 3.1 sigmas below in log, was refused at 3.
+GATE_RATIO_SIGMAS = 4.0
 
 
 class ScalePolicy:
@@ -27,7 +32,8 @@ class ScalePolicy:
     ``regressed`` and ``ground_plane`` measure a speed (the length over ``dt``) with a 1-sigma of
     its own, and a Kalman filter on the speed and the acceleration fuses them: between frames the
     speed may change by ``speed_accel_mps2`` per second (1-sigma), so a noisy road fit moves it
-    little and a sure one much, and a measurement more than ``GATE_SIGMAS`` off is refused (after
+    little and a sure one much, and a measurement more than ``GATE_SIGMAS`` off in metres per
+    second, or ``GATE_RATIO_SIGMAS`` as a ratio, is refused (after
     ``MAX_REFUSED`` refusals in a row the filter restarts from the next one: the motion did
     change). An acceleration persists for about ``speed_accel_time_s`` (a first-order Markov
     acceleration, Singer 1970; 0: none is kept, the speed is a random walk): so the filter does
@@ -113,12 +119,22 @@ class ScalePolicy:
         self._speed, self._accel, self._refused = speed, 0.0, 0
         self._cov = np.diag([sigma ** 2, accel_var])
 
+    def _off_as_a_ratio(self, speed: float, sigma: float) -> bool:
+        """Whether ``speed`` is more than ``GATE_RATIO_SIGMAS`` off the filter's as a ratio: a length
+        measurement errs by a factor (a road fit at a third of the true length), and where the
+        filter is unsure in metres per second (a second or more since its last measurement) a
+        factor of 20 can lie within its sigmas there."""
+        if self._speed <= 0 or speed <= 0:
+            return False
+        log_total = self._cov[0, 0] / self._speed ** 2 + (sigma / speed) ** 2
+        return math.log(speed / self._speed) ** 2 > GATE_RATIO_SIGMAS ** 2 * log_total
+
     def _update(self, speed: float, sigma: float) -> None:
         if self._speed is None:
             self._restart(speed, sigma)
             return
         innovation, total = speed - self._speed, self._cov[0, 0] + sigma ** 2
-        if innovation ** 2 > GATE_SIGMAS ** 2 * total:
+        if innovation ** 2 > GATE_SIGMAS ** 2 * total or self._off_as_a_ratio(speed, sigma):
             self._refused += 1
             if self._refused > MAX_REFUSED:
                 self._restart(speed, sigma)
