@@ -249,7 +249,7 @@ class OdometryConfig:
                                "frame, match it once more against the nearer of the two among "
                                "the candidates near the epipolar lines of the motion constant "
                                "velocity predicts (at highway speed 1 s apart, 2-3x the inliers "
-                               "of the plain ratio test); the matchers with descriptors (sift)")
+                               "of the plain ratio test); sift and orb (loftr and xfeat skip it)")
     guided_band_px: float = param(8.0, "guided_retry: the band either side of a predicted "
                                   "epipolar line, in pixels of the matcher's working image",
                                   gt=0.0)

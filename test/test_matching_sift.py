@@ -111,12 +111,12 @@ def test_flann_search_finds_nearly_the_same_matches(pair):
 
 
 def test_matches_guided_by_a_predicted_motion_find_the_wide_baseline_pair_the_ratio_test_refuses():
-    """Highway frames 1 s (30 m) apart: the plain ratio test keeps under 20 matches on the true
+    """Highway frames 1 s (30 m) apart: SIFT's plain ratio test keeps under 20 matches on the true
     geometry; searched along the epipolar lines of that motion it keeps twice as many, each
-    within the band of its line. A dense matcher has no descriptors to search so: None."""
+    within the band of its line. ORB's guided search keeps more than its plain one too (19
+    against 13); XFeat does not implement it: None."""
     from epigraph_vo.data.render import StreetSequence
     from epigraph_vo.geometry import invert
-    from epigraph_vo.matching.base import Matcher
 
     seq = StreetSequence(300, seed=3, route="turns_highway")
     a, b = seq[210], seq[220]
@@ -136,4 +136,7 @@ def test_matches_guided_by_a_predicted_motion_find_the_wide_baseline_pair_the_ra
     lines = np.column_stack([guided.kpts0, np.ones(len(guided))]) @ F.T
     d = np.abs(np.sum(lines * np.column_stack([guided.kpts1, np.ones(len(guided))]), axis=1))
     assert np.all(d / np.linalg.norm(lines[:, :2], axis=1) < 8.0)  # working = original size here
-    assert Matcher.match_frames_guided(m, 0, a.image, 1, b.image, F, 8.0) is None
+    orb = make_matcher(MatcherConfig(name="orb"))
+    assert on_geometry(orb.match_frames(0, a.image, 1, b.image)) < on_geometry(
+        orb.match_frames_guided(0, a.image, 1, b.image, F, 8.0))
+    assert make_matcher(MatcherConfig(name="xfeat")).match_frames_guided(0, a.image, 1, b.image, F, 8.0) is None

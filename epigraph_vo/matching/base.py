@@ -86,6 +86,27 @@ class Described:
     scale: tuple[float, float]
 
 
+def ratio_test(D: np.ndarray, ratio: float, mutual: bool, allowed: np.ndarray | None = None,
+               distance=np.sqrt, floor: float = 1e-12):
+    """Lowe's ratio test on a descriptor distance matrix ``D [N0, N1]`` (``distance(D)`` is the
+    distance the ratio is of: ``np.sqrt`` of squared L2), optionally mutual and among the
+    ``allowed`` pairs only: indices ``[M]``, ``[M]`` and conf ``1 - d1 / d2`` ``[M]``. A keypoint
+    with fewer than two candidates has no ratio to pass; ``floor`` bounds the second distance."""
+    if allowed is not None:
+        D = np.where(allowed, D, np.inf)
+    two = np.argpartition(D, 1, axis=1)[:, :2]
+    dd = np.take_along_axis(D, two, axis=1)
+    order = np.argsort(dd, axis=1)
+    two, dd = np.take_along_axis(two, order, axis=1), distance(np.take_along_axis(dd, order, axis=1))
+    with np.errstate(invalid="ignore"):  # inf / inf: a keypoint without two candidates
+        r = dd[:, 0] / np.maximum(dd[:, 1], floor)
+    keep = (r < ratio) & np.isfinite(dd[:, 1])
+    if mutual:
+        keep &= D.argmin(axis=0)[two[:, 0]] == np.arange(len(D))
+    i0 = np.flatnonzero(keep)
+    return i0, two[i0, 0], (1.0 - r[i0]).astype(np.float32)
+
+
 def working_size(height: int, width: int, max_side: int) -> tuple[int, int]:
     """``(H', W')`` with the longer side at most ``max_side`` px (0: no limit), aspect kept."""
     if max_side <= 0 or max(height, width) <= max_side:
@@ -168,11 +189,25 @@ class Matcher:
         """Match two frames among the candidates near the epipolar lines of a predicted motion
         (``F``: fundamental matrix, ``x1^T F x0 = 0`` in original pixels): each keypoint of frame 0
         takes its nearest descriptor among frame 1's keypoints within ``band_px`` px of its line
-        in the working image, by the ratio test among those only. At a wide baseline the nearest
-        descriptor over the whole image is often a look-alike, so the plain ratio test refuses
-        the true match; within the band there are few look-alikes. None: the matcher has no
-        descriptors to search so (the dense ones)."""
-        return None
+        in the working image, by the matcher's own test among those only. At a wide baseline the
+        nearest descriptor over the whole image is often a look-alike, so the plain ratio test
+        refuses the true match; within the band there are few look-alikes. None where the matcher
+        does not implement ``_match_allowed``: LoFTR (dense, no descriptors to search so) and
+        XFeat (not done)."""
+        if type(self)._match_allowed is Matcher._match_allowed:
+            return None
+        d0, d1 = self.detect(id0, img0), self.detect(id1, img1)
+        f0, f1 = d0.features, d1.features
+        if f0.desc is None or f1.desc is None or len(f0.kpts) < 2 or len(f1.kpts) < 2:
+            return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+        p0, p1 = to_original(f0.kpts, d0.scale), to_original(f1.kpts, d1.scale)
+        lines = np.column_stack([p0, np.ones(len(p0))]) @ np.asarray(F, dtype=float).T  # in image 1
+        norm = np.maximum(np.linalg.norm(lines[:, :2], axis=1), 1e-12)
+        distance = np.abs(lines @ np.column_stack([p1, np.ones(len(p1))]).T) / norm[:, None]  # px
+        allowed = distance * float(np.mean(d1.scale)) < band_px  # in the working image's pixels
+        i0, i1, conf = self._match_allowed(f0, f1, allowed)
+        m = Matches(f0.kpts[i0], f1.kpts[i1], conf).top(self.max_matches)
+        return Matches(to_original(m.kpts0, d0.scale), to_original(m.kpts1, d1.scale), m.conf)
 
     def match(self, img0: np.ndarray, img1: np.ndarray) -> Matches:
         """Match two images without touching the cache."""
@@ -185,4 +220,10 @@ class Matcher:
         raise NotImplementedError
 
     def _match_features(self, f0: Any, f1: Any) -> Matches:
+        raise NotImplementedError
+
+    def _match_allowed(self, f0: Any, f1: Any, allowed: np.ndarray):
+        """Indices ``[M]``, ``[M]`` and conf ``[M]`` of the matches among the candidate pairs
+        ``allowed [N0, N1]`` of two frames' keypoints (``kpts``, ``desc``); matchers with keypoint
+        descriptors implement it, for :meth:`match_frames_guided`."""
         raise NotImplementedError

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from epigraph_vo.matching.base import Matcher, Matches
+from epigraph_vo.matching.base import Matcher, Matches, ratio_test
 
 OVERDETECT = 3  # corners detected per kept one, so every cell has candidates to choose from
 FAST_THRESHOLD = 7  # ORB-SLAM's lower FAST threshold (it retries cells at 7 after 20)
@@ -84,6 +84,12 @@ class OrbMatcher(Matcher):
         corners, desc = self._orb.compute(gray, corners)
         kpts = np.array([k.pt for k in corners], dtype=np.float32).reshape(-1, 2)
         return OrbFeatures(kpts, desc)
+
+    def _match_allowed(self, f0: OrbFeatures, f1: OrbFeatures, allowed: np.ndarray):
+        """The ratio test and the mutual check on the exact Hamming distances, ``allowed`` pairs only."""
+        bits0, bits1 = (np.unpackbits(d, axis=1).astype(np.float32) for d in (f0.desc, f1.desc))
+        D = bits0.sum(1)[:, None] + bits1.sum(1)[None, :] - 2.0 * (bits0 @ bits1.T)  # Hamming
+        return ratio_test(D, self.ratio, True, allowed, lambda d: d, 1.0)
 
     def _match_features(self, f0: OrbFeatures, f1: OrbFeatures) -> Matches:
         empty = Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))

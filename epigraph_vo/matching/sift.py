@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from epigraph_vo.matching.base import Matcher, Matches, MatchingError, to_original
+from epigraph_vo.matching.base import Matcher, Matches, MatchingError, ratio_test
 
 
 @dataclass
@@ -84,37 +84,13 @@ class SiftMatcher(Matcher):
                 i0, i1, conf = i0[keep], i1[keep], conf[keep]
         return Matches(f0.kpts[i0], f1.kpts[i1], conf)
 
-    def match_frames_guided(self, id0, img0, id1, img1, F, band_px):
-        d0, d1 = self.detect(id0, img0), self.detect(id1, img1)
-        f0, f1 = d0.features, d1.features
-        if f0.desc is None or f1.desc is None or len(f0.kpts) < 2 or len(f1.kpts) < 2:
-            return Matches(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
-        p0, p1 = to_original(f0.kpts, d0.scale), to_original(f1.kpts, d1.scale)
-        lines = np.column_stack([p0, np.ones(len(p0))]) @ np.asarray(F, dtype=float).T  # in image 1
-        norm = np.maximum(np.linalg.norm(lines[:, :2], axis=1), 1e-12)
-        distance = np.abs(lines @ np.column_stack([p1, np.ones(len(p1))]).T) / norm[:, None]  # px
-        allowed = distance * float(np.mean(d1.scale)) < band_px  # in the working image's pixels
-        i0, i1, conf = self._exact_matches(f0.desc, f1.desc, allowed)
-        m = Matches(f0.kpts[i0], f1.kpts[i1], conf).top(self.max_matches)
-        return Matches(to_original(m.kpts0, d0.scale), to_original(m.kpts1, d1.scale), m.conf)
+    def _match_allowed(self, f0: SiftFeatures, f1: SiftFeatures, allowed: np.ndarray):
+        return self._exact_matches(f0.desc, f1.desc, allowed)
 
     def _exact_matches(self, d0: np.ndarray, d1: np.ndarray, allowed: np.ndarray | None = None):
         """Ratio test (and mutual check) on the exact distance matrix; ``allowed [N0, N1]``: only
         these candidate pairs are compared."""
-        D = squared_distances(d0, d1)
-        if allowed is not None:
-            D[~allowed] = np.inf
-        two = np.argpartition(D, 1, axis=1)[:, :2]
-        dd = np.take_along_axis(D, two, axis=1)
-        order = np.argsort(dd, axis=1)
-        two, dd = np.take_along_axis(two, order, axis=1), np.sqrt(np.take_along_axis(dd, order, axis=1))
-        with np.errstate(invalid="ignore"):  # inf / inf: a keypoint without two candidates
-            ratio = dd[:, 0] / np.maximum(dd[:, 1], 1e-12)
-        keep = (ratio < self.ratio) & np.isfinite(dd[:, 1])  # a lone candidate has no ratio to pass
-        if self.mutual:
-            keep &= D.argmin(axis=0)[two[:, 0]] == np.arange(len(d0))
-        i0 = np.flatnonzero(keep)
-        return i0, two[i0, 0], (1.0 - ratio[i0]).astype(np.float32)
+        return ratio_test(squared_distances(d0, d1), self.ratio, self.mutual, allowed, np.sqrt, 1e-12)
 
     def _ratio_matches(self, d0: np.ndarray, d1: np.ndarray):
         """FLANN: indices ``[M]``, ``[M]`` and conf ``[M]`` of the matches that pass the ratio test."""
