@@ -96,19 +96,24 @@ class FitRecorder:
         self._road_plane.ground_height_unit, self._vo.VisualOdometry._length = self._fit, self._length
         self._road_alignment.ground_height_direct = self._direct
 
-    def quartiles(self, seq: Path, poses: Path, camera_height_m: float) -> list[str]:
-        """Per fit method and quartile of its sigma: the rms of log(measured / true length)."""
-        stamps = np.loadtxt(seq / "times.txt").reshape(-1)
-        gt = np.loadtxt(poses).reshape(-1, 3, 4)[:, :, 3]
-        rows = []
+    def errors(self, stamps: np.ndarray, centres: np.ndarray, camera_height_m: float):
+        """``(fit, log(measured / true length))`` of every fit, the true length from the camera
+        ``centres [N, 3]`` at the frames whose ``stamps`` are nearest the pair's two (steps under
+        5 cm left out)."""
         for stamp, dt, fit in self.fits:
             if fit is None:
                 continue
             j = int(np.argmin(np.abs(stamps - stamp)))
             i = int(np.argmin(np.abs(stamps - (stamp - dt))))
-            true = np.linalg.norm(gt[j] - gt[i])
+            true = float(np.linalg.norm(centres[j] - centres[i]))
             if true > 0.05:
-                rows.append((fit.method, fit.rel_sigma, np.log(camera_height_m / fit.height / true)))
+                yield fit, float(np.log(camera_height_m / fit.height / true))
+
+    def quartiles(self, seq: Path, poses: Path, camera_height_m: float) -> list[str]:
+        """Per fit method and quartile of its sigma: the rms of log(measured / true length)."""
+        stamps = np.loadtxt(seq / "times.txt").reshape(-1)
+        gt = np.loadtxt(poses).reshape(-1, 3, 4)[:, :, 3]
+        rows = [(fit.method, fit.rel_sigma, err) for fit, err in self.errors(stamps, gt, camera_height_m)]
         lines = ["| fit | sigma quartile | fits | its sigma (median) | rms log(measured / true length) |",
                  "|---|---|---|---|---|"]
         for method in sorted({r[0] for r in rows}):

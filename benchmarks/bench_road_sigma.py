@@ -44,23 +44,14 @@ def fits_of(seq: Path, step: int, cfg) -> list[tuple[float, float, float]]:
     from epigraph_vo.odometry import VisualOdometry
 
     frames = KittiSequence(seq)
-    stamps, centres = frames.stamps, frames.poses[:, :3, 3]
-    height = cfg.odometry.camera_height_m
     vo = VisualOdometry(cfg)
     with FitRecorder() as recorder:
         for frame in StridedFrames(frames, step):
             vo.process(frame)
     vo.close()
-    rows = []
-    for stamp, dt, fit in recorder.fits:
-        if fit is None or fit.method != "direct":
-            continue
-        j = int(np.argmin(np.abs(stamps - stamp)))
-        i = int(np.argmin(np.abs(stamps - (stamp - dt))))
-        true = float(np.linalg.norm(centres[j] - centres[i]))
-        if true > 0.05:
-            rows.append((fit.correlation, float(np.log(height / fit.height / true)), fit.rel_sigma))
-    return rows
+    return [(fit.correlation, err, fit.rel_sigma)
+            for fit, err in recorder.errors(frames.stamps, frames.poses[:, :3, 3], cfg.odometry.camera_height_m)
+            if fit.method == "direct"]
 
 
 def table(rows: list[tuple[float, float, float]]) -> list[str]:
