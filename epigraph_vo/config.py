@@ -253,6 +253,10 @@ class OdometryConfig:
     guided_band_px: float = param(8.0, "guided_retry: the band either side of a predicted "
                                   "epipolar line, in pixels of the matcher's working image",
                                   gt=0.0)
+    guided_from_prediction: bool = param(True, "guided_retry: where the solver's pose on the guided "
+                                         "matches is not believed, refine the predicted motion on "
+                                         "them instead (ORB-SLAM's motion-model tracking: it keeps "
+                                         "the translation's sign), and hold that to the same gates")
     scale_policy: str = param("ground_plane", "ground_plane | regressed (network) | constant_speed | "
                               "external", choices=("ground_plane", "regressed", "constant_speed",
                                                    "external"))

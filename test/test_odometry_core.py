@@ -439,6 +439,28 @@ def test_a_highway_frame_the_plain_match_loses_is_tracked_along_the_predicted_mo
             assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 2.0
 
 
+def test_a_highway_frame_whose_guided_pose_reverses_is_tracked_from_the_predicted_motion():
+    """Highway frames 1 s (25 m) apart: on the third, the plain match keeps 9 inliers and the
+    solver's pose on the guided matches moves backwards at 17 m/s, which the reverse gate
+    refuses. Refined from the predicted motion instead (``guided_from_prediction``), the frame
+    is tracked, forwards, within 3 deg of the true direction; without it the frame is lost."""
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import invert
+
+    seq = StreetSequence(300, seed=3, route="turns_highway")
+    frames = [seq[i] for i in (170, 180, 190)]
+    truth = (invert(seq.poses[180]) @ seq.poses[190])[:3, 3]
+    for refined in (True, False):
+        vo = VisualOdometry(classical(guided_from_prediction=refined))
+        *tracked, est = (vo.process(f) for f in frames)
+        assert not any(e.lost for e in tracked)
+        assert est.lost != refined, est.message
+        if refined:
+            assert "the predicted motion refined on them (moved backwards" in est.message
+            c = est.T_kf_cam[:3, 3]
+            assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 3.0
+
+
 def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
     """Keyframe A, keyframe B 1.5 m ahead, a frame 2.0 m beyond B: B's landmarks (its inliers
     triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free

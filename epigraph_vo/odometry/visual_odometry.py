@@ -12,7 +12,9 @@ A frame the newest keyframe cannot be tracked against (too wide a baseline: a sh
 long step at speed) is retried against the previous frame, the closest view there is; where that
 succeeds the frame becomes a keyframe, and the message says so. Where that fails too, the frame
 is matched once more along the epipolar lines of the motion constant velocity predicts
-(``odometry.guided_retry``), and the pair goes through the same solver and gates.
+(``odometry.guided_retry``), and the pair goes through the same solver and gates; where the
+solver's pose is refused there, the predicted motion refined on those matches goes through the
+gates instead (``odometry.guided_from_prediction``, :mod:`epigraph_vo.odometry.motion_model`).
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
 ``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed, a
@@ -53,6 +55,7 @@ from epigraph_vo.geometry import (camera2_centre, essential_from_relative_pose, 
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
+from epigraph_vo.odometry.motion_model import pose_from_prediction
 from epigraph_vo.odometry.road_alignment import RoadPitch
 from epigraph_vo.odometry.scale import ScalePolicy
 from epigraph_vo.throttle import ThrottledWarnings, exception_kind
@@ -225,33 +228,39 @@ class VisualOdometry:
         reference = previous if previous is not None else kf
         guided = self._guided_matches(reference, stamp, image, K) if self.config.odometry.guided_retry else None
         if guided is not None:
+            matches, prediction = guided
             try:
-                est = self._track_against(reference, stamp, image, K, retry=reference is not kf, matches=guided)
+                est = self._track_against(reference, stamp, image, K, retry=reference is not kf, matches=matches,
+                                          prediction=prediction if self.config.odometry.guided_from_prediction else None)
                 est.message = (f"matched again along the predicted motion's epipolar lines, on frame "
-                               f"{reference.frame_id} ({'; '.join(failures)})")
+                               f"{reference.frame_id}{est.message} ({'; '.join(failures)})")
                 return est
             except TrackingLost as again:
                 failures.append(f"with matches guided by the predicted motion too: {again}")
         raise TrackingLost("; ".join(failures))
 
     def _guided_matches(self, ref: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray):
-        """The matches of ``ref`` and this frame near the epipolar lines of the motion
-        constant velocity predicts (``odometry.guided_band_px``); None without a prediction
-        (no good step yet, or standing still) or where the matcher cannot search so."""
+        """``(matches, T_rel)``: the matches of ``ref`` and this frame near the epipolar lines of
+        the motion constant velocity predicts (``odometry.guided_band_px``), and that motion
+        (this camera in ``ref``'s); None without a prediction (no good step yet, or standing
+        still) or where the matcher cannot search so."""
         if self._velocity is None:
             return None
         T_rel = invert(ref.T_odom_cam) @ self._predict(stamp)  # this camera in ref's
         if np.linalg.norm(T_rel[:3, 3]) < 1e-9:
             return None
         F = np.linalg.inv(K).T @ essential_from_relative_pose(T_rel) @ np.linalg.inv(ref.K)
-        return self.matcher.match_frames_guided(ref.frame_id, ref.image, self._frame_id, image, F,
-                                                self.config.odometry.guided_band_px)
+        matches = self.matcher.match_frames_guided(ref.frame_id, ref.image, self._frame_id, image, F,
+                                                   self.config.odometry.guided_band_px)
+        return None if matches is None else (matches, T_rel)
 
     def _track_against(self, kf: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray,
-                       retry: bool = False, matches=None) -> OdometryEstimate:
+                       retry: bool = False, matches=None, prediction: np.ndarray | None = None) -> OdometryEstimate:
         """Steps 1-5 against reference ``kf``; ``retry``: ``kf`` is the previous frame, not a
         keyframe, and this frame becomes one (the mapper restarts there); ``matches``: the pair's,
-        where they were found otherwise (guided) than by the matcher's plain search."""
+        where they were found otherwise (guided) than by the matcher's plain search;
+        ``prediction``: the predicted motion (this camera in ``kf``'s), refined on the matches
+        where the solver's pose is not believed (``odometry.guided_from_prediction``)."""
         odo = self.config.odometry
         timing: dict[str, float] = {}
 
@@ -264,33 +273,20 @@ class VisualOdometry:
 
         estimate = self.solver.solve_pair(matches, kf.K, K, kf.image, image)
         timing.update(estimate.timing_ms)
-        n_inliers = int(np.count_nonzero(estimate.inliers))
-        if not estimate.ok:
-            raise TrackingLost(f"solver failed: {estimate.message}")
-        if n_inliers < odo.min_inliers:
-            raise TrackingLost(f"{n_inliers} inliers < odometry.min_inliers={odo.min_inliers}")
-        if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
-            raise TrackingLost("solver returned a non-finite pose")
-        turned = float(rotation_angle_deg(estimate.R))
         dt = max(stamp - kf.stamp, 0.0)
-        if turned > odo.max_rotation_dps * dt:
-            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s is faster than "
-                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
-        speed = self.scale.speed  # before this pair's measurement
-        if speed > 0 and turned > np.degrees(odo.max_lateral_accel_mps2 / speed) * dt:
-            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s at {speed:.1f} m/s is a sharper turn than "
-                               f"odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
-        inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
-        parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
-        if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
-            off_axis = _off_axis_deg(estimate.R, estimate.t)
-            if off_axis > odo.max_arc_deviation_deg + turned / 2:
-                raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
-                                   f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
-                                   f"of the arc")
-            if _reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
-                raise TrackingLost(f"moved backwards at {speed:.1f} m/s, faster than "
-                                   f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses")
+        note = ""
+        try:
+            n_inliers, inl, parallax = self._believe(estimate, matches, dt)
+        except TrackingLost as why:
+            if prediction is None:
+                raise
+            estimate = pose_from_prediction(matches, kf.K, K, prediction, self.config.solver.threshold_px)
+            try:
+                n_inliers, inl, parallax = self._believe(estimate, matches, dt)
+            except TrackingLost as again:
+                raise TrackingLost(f"{why}; the predicted motion refined: {again}") from None
+            note = f", the predicted motion refined on them ({why})"
+        if parallax >= ARC_MIN_FLOW_PX:
             self._road_pitch.add(estimate.R, estimate.t)
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate, dt,
                                                                          stamp, kf.landmarks, (kf.image, image))
@@ -316,8 +312,40 @@ class VisualOdometry:
         self._remember(stamp, T, cov, delta)
         delta_cov = self._step_covariance(np.eye(4), float(np.linalg.norm(delta[:3, 3])), n_inliers)
         return OdometryEstimate(stamp, T, cov, delta, delta_cov, is_keyframe=is_kf, n_matches=len(matches),
-                                n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing,
+                                n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing, message=note,
                                 keyframe_id=kf.frame_id, T_kf_cam=T_rel, kf_covariance=rel_cov)
+
+    def _believe(self, estimate, matches, dt: float) -> tuple[int, np.ndarray | slice, float]:
+        """``(inliers, their mask, median inlier flow px)`` of a pose a car can have made over
+        ``dt`` s; raises :class:`TrackingLost` with the gate that refuses it."""
+        odo = self.config.odometry
+        n_inliers = int(np.count_nonzero(estimate.inliers))
+        if not estimate.ok:
+            raise TrackingLost(f"solver failed: {estimate.message}")
+        if n_inliers < odo.min_inliers:
+            raise TrackingLost(f"{n_inliers} inliers < odometry.min_inliers={odo.min_inliers}")
+        if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
+            raise TrackingLost("solver returned a non-finite pose")
+        turned = float(rotation_angle_deg(estimate.R))
+        if turned > odo.max_rotation_dps * dt:
+            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s is faster than "
+                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
+        speed = self.scale.speed  # before this pair's measurement
+        if speed > 0 and turned > np.degrees(odo.max_lateral_accel_mps2 / speed) * dt:
+            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s at {speed:.1f} m/s is a sharper turn than "
+                               f"odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
+        inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
+        parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
+        if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
+            off_axis = _off_axis_deg(estimate.R, estimate.t)
+            if off_axis > odo.max_arc_deviation_deg + turned / 2:
+                raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
+                                   f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
+                                   f"of the arc")
+            if _reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
+                raise TrackingLost(f"moved backwards at {speed:.1f} m/s, faster than "
+                                   f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses")
+        return n_inliers, inl, parallax
 
     def _lost(self, stamp: float, why: str, usable: tuple[np.ndarray, np.ndarray] | None = None) -> OdometryEstimate:
         """Constant-velocity prediction, a large covariance, and a keyframe re-initialization:
