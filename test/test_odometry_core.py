@@ -138,6 +138,29 @@ def test_a_fit_a_factor_off_is_refused_where_the_filter_is_unsure_in_metres_per_
     assert 8.0 < f.length(1.0, 2.0, ground=GroundHeight(1.0 / 8.0, 0.045)) < 8.2
 
 
+def test_a_weak_aligned_fit_far_off_is_refused_as_more_likely_gross_than_good():
+    """Two seconds after its last measurement, the filter's 29.4 m/s is unsure by 8.1 m/s. An
+    aligned fit of 12.9 m/s at a correlation of 0.43 (a kind of fit that is gross 42 % of the
+    time, and its sigma 18 %) lies within the gates in m/s and as a ratio, but is more likely a
+    gross error than a good fit: it is refused. The same length from a sure fit is taken, and so
+    is the weak fit where it agrees with the filter."""
+    from epigraph_vo.odometry.road_alignment import _gross_share, _rel_sigma
+    from epigraph_vo.odometry.road_plane import GroundHeight
+
+    def after(fit):
+        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=4.0, speed_accel_time_s=0.0)
+        f.length(1.0, 0.0, ground=GroundHeight(1.0 / 29.4, 0.045))
+        return f.length(1.0, 2.0, ground=fit)
+
+    gross = _gross_share(0.43)
+    assert gross == pytest.approx(0.418)
+    assert _gross_share(0.7) == 0.0 and _gross_share(0.3) > _gross_share(0.5) > 0.0
+    weak = GroundHeight(1.0 / 12.9, _rel_sigma(0.43), "direct", 0.43, gross)
+    assert after(weak) == pytest.approx(29.4)
+    assert after(weak._replace(gross=0.0)) < 20.0  # what the gates alone do
+    assert 27.0 < after(GroundHeight(1.0 / 27.0, _rel_sigma(0.43), "direct", 0.43, gross)) < 29.4
+
+
 def test_two_road_fits_of_one_pair_are_taken_in_turn_each_by_its_sigma():
     """``odometry.road_direct: both``: the matched and the aligned road of one pair. Two equally
     sure fits give the speed one fit would give updated twice (their mean, surer); a wild one

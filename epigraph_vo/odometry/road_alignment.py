@@ -52,6 +52,12 @@ ROAD_REL_SIGMA = 0.045
 # the fits err by more than 25 %): a weak fit nudges the speed filter, a sure one moves it.
 ROAD_SURE_NCC = 0.7
 ROAD_SIGMA_PER_NCC = 0.5
+# The share of fits that are gross errors (more than 25 % off): none from a peak of
+# ROAD_NO_GROSS_NCC up, growing by ROAD_GROSS_PER_NCC per unit below it. The same table
+# (benchmarks/bench_road_sigma.py on the three tuning drives) has 0 % at 0.6-0.7, 21 % at 0.5-0.6,
+# 37 % at 0.4-0.5 and 57 % under 0.4; a gross fit lands anywhere over ROAD_HEIGHTS.
+ROAD_NO_GROSS_NCC = 0.65
+ROAD_GROSS_PER_NCC = 1.9  # (0.67 at ROAD_MIN_NCC)
 
 
 def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray, K2: np.ndarray,
@@ -128,12 +134,17 @@ def ground_height_direct(image1: np.ndarray, image2: np.ndarray, K1: np.ndarray,
         if curvature < 0:
             log_d += 0.5 * (s0 - s2) / curvature * (fine[1] - fine[0])
     peak = float(fine_scores[k])
-    return GroundHeight(float(np.exp(log_d)), _rel_sigma(peak), "direct", peak)
+    return GroundHeight(float(np.exp(log_d)), _rel_sigma(peak), "direct", peak, _gross_share(peak))
 
 
 def _rel_sigma(peak: float) -> float:
     """The aligned fit's relative 1-sigma at its best correlation ``peak``."""
     return ROAD_REL_SIGMA + ROAD_SIGMA_PER_NCC * max(ROAD_SURE_NCC - peak, 0.0)
+
+
+def _gross_share(peak: float) -> float:
+    """The share of aligned fits with best correlation ``peak`` that are gross errors."""
+    return ROAD_GROSS_PER_NCC * max(ROAD_NO_GROSS_NCC - peak, 0.0)
 
 
 def motion_pitch_deg(R: np.ndarray, t: np.ndarray) -> float:

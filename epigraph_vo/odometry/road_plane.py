@@ -23,12 +23,14 @@ GROUND_SIGMA_GAIN = {"inverse_depth": 7.0, "triangulated": 21.0}
 class GroundHeight(NamedTuple):
     """The road's distance below camera 1 in units of the pair's baseline, its relative 1-sigma
     (the fit's least-squares sigma times its method's ``GROUND_SIGMA_GAIN``; the aligned fit's
-    from its ``correlation``), and the method."""
+    from its ``correlation``), the method, and the share of such fits that are gross errors
+    (the aligned fit's from its correlation; the speed filter weighs a fit far off against it)."""
 
     height: float
     rel_sigma: float
     method: str = "inverse_depth"
     correlation: float = float("nan")  # the aligned fit's best NCC (road_alignment); NaN: matched
+    gross: float = 0.0  # the chance that a fit like this one is a gross error, in [0, 1)
 
 
 def ground_height_unit(x1: np.ndarray, x2: np.ndarray, R: np.ndarray, t: np.ndarray, *,

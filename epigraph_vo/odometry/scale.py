@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from epigraph_vo.odometry.road_alignment import ROAD_HEIGHTS
 from epigraph_vo.odometry.road_plane import GroundHeight
 
 MEASURED_REL_SIGMA_MIN = 0.02  # no length measurement is trusted to better than this share
@@ -17,6 +18,10 @@ MAX_REFUSED = 3  # ... unless it is the 4th in a row: then the filter starts aga
 # second. Wider than GATE_SIGMAS, which it would otherwise tighten for a low measurement (the log
 # is steeper below): on the sample bag one such fit, 3.1 sigmas below in log, was refused at 3.
 GATE_RATIO_SIGMAS = 4.0
+# A measurement that may be a gross error (GroundHeight.gross: the aligned road's weak fits) is
+# also refused where it is more likely gross than good: the filter's Gaussian in log against a
+# gross length spread evenly in log over GROSS_LOG_RANGE (the aligned fit's candidate heights).
+GROSS_LOG_RANGE = math.log(ROAD_HEIGHTS[1] / ROAD_HEIGHTS[0])
 
 
 class ScalePolicy:
@@ -33,7 +38,8 @@ class ScalePolicy:
     its own, and a Kalman filter on the speed and the acceleration fuses them: between frames the
     speed may change by ``speed_accel_mps2`` per second (1-sigma), so a noisy road fit moves it
     little and a sure one much, and a measurement more than ``GATE_SIGMAS`` off in metres per
-    second, or ``GATE_RATIO_SIGMAS`` as a ratio, is refused (after
+    second, or ``GATE_RATIO_SIGMAS`` as a ratio, or one more likely a gross error than a good fit
+    (a weak aligned road: ``GroundHeight.gross``, ``GROSS_LOG_RANGE``), is refused (after
     ``MAX_REFUSED`` refusals in a row the filter restarts from the next one: the motion did
     change). An acceleration persists for about ``speed_accel_time_s`` (a first-order Markov
     acceleration, Singer 1970; 0: none is kept, the speed is a random walk): so the filter does
@@ -84,19 +90,19 @@ class ScalePolicy:
         ``ground_plane`` measures with where the road gives nothing."""
         dt = max(float(dt), 0.0)
         grounds = () if ground is None else (ground,) if isinstance(ground, GroundHeight) else tuple(ground)
-        measured: list[tuple[float, float]] = []  # (length, its relative 1-sigma)
+        measured: list[tuple[float, float, float]] = []  # (length, its relative 1-sigma, gross share)
         if self.policy == "regressed" and regressed is not None and regressed > 0:
-            measured = [(float(regressed), REGRESSED_REL_SIGMA)]
+            measured = [(float(regressed), REGRESSED_REL_SIGMA, 0.0)]
         elif self.policy == "ground_plane":
-            measured = [(self.camera_height_m / g.height, g.rel_sigma) for g in grounds if g.height > 0]
+            measured = [(self.camera_height_m / g.height, g.rel_sigma, g.gross) for g in grounds if g.height > 0]
             if not measured and relative is not None and relative[0] > 0:
-                measured = [relative]
+                measured = [(*relative, 0.0)]
         if self.policy in ("regressed", "ground_plane"):
             self._predict(stamp)
         if measured and dt <= 0:
             return measured[0][0]
-        for length, rel_sigma in measured:
-            self._update(length / dt, max(rel_sigma, MEASURED_REL_SIGMA_MIN) * length / dt)
+        for length, rel_sigma, gross in measured:
+            self._update(length / dt, max(rel_sigma, MEASURED_REL_SIGMA_MIN) * length / dt, gross)
         return self.speed * dt
 
     def _predict(self, stamp: float | None) -> None:
@@ -129,12 +135,23 @@ class ScalePolicy:
         log_total = self._cov[0, 0] / self._speed ** 2 + (sigma / speed) ** 2
         return math.log(speed / self._speed) ** 2 > GATE_RATIO_SIGMAS ** 2 * log_total
 
-    def _update(self, speed: float, sigma: float) -> None:
+    def _more_likely_gross(self, speed: float, sigma: float, gross: float) -> bool:
+        """Whether ``speed``, from a kind of fit that is gross a share ``gross`` of the time, is
+        more likely one of those than a good fit under the filter (in log: a good fit's density
+        is the filter's Gaussian, a gross one's even over ``GROSS_LOG_RANGE``)."""
+        if gross <= 0 or self._speed <= 0 or speed <= 0:
+            return False
+        log_total = self._cov[0, 0] / self._speed ** 2 + (sigma / speed) ** 2
+        good = math.exp(-0.5 * math.log(speed / self._speed) ** 2 / log_total) / math.sqrt(2 * math.pi * log_total)
+        return gross / GROSS_LOG_RANGE > (1.0 - min(gross, 1.0)) * good
+
+    def _update(self, speed: float, sigma: float, gross: float = 0.0) -> None:
         if self._speed is None:
             self._restart(speed, sigma)
             return
         innovation, total = speed - self._speed, self._cov[0, 0] + sigma ** 2
-        if innovation ** 2 > GATE_SIGMAS ** 2 * total or self._off_as_a_ratio(speed, sigma):
+        if (innovation ** 2 > GATE_SIGMAS ** 2 * total or self._off_as_a_ratio(speed, sigma)
+                or self._more_likely_gross(speed, sigma, gross)):
             self._refused += 1
             if self._refused > MAX_REFUSED:
                 self._restart(speed, sigma)
