@@ -232,11 +232,13 @@ class OdometryConfig:
                                           "car's tyres hold 8-10 m/s^2, 19 deg/s at 30 m/s. "
                                           "Retried on the previous frame, else lost; raise it for "
                                           "a hand-held or flying camera", gt=0.0)
-    max_arc_deviation_deg: float = param(30.0, "a pair whose camera moved farther than this plus "
+    max_arc_deviation_deg: float = param(20.0, "a pair whose camera moved farther than this plus "
                                          "half its rotation off the optical axis is not believed: "
                                          "a car drives along the arc of its turn (Scaramuzza et "
                                          "al., ICCV 2009), and a wrong pose of a few far inliers "
-                                         "slides sideways. Retried on the previous frame, else "
+                                         "slides sideways (the tuning drives' correct steps stay "
+                                         "within 4 deg: 20 leaves a camera mounted 15 deg off the "
+                                         "car's axis a margin). Retried on the previous frame, else "
                                          "lost; 90 disables it (a hand-held or flying camera)",
                                          gt=0.0, le=90.0)
     max_reverse_mps: float = param(3.0, "a pair whose camera moved backwards while the measured "

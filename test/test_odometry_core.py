@@ -370,6 +370,27 @@ def test_a_turn_too_sharp_for_the_speed_is_not_believed():
     assert "at 30.0 m/s is a sharper turn than odometry.max_lateral_accel_mps2=10" in est.message
 
 
+def test_a_step_25_deg_off_the_arc_is_not_believed_under_the_default():
+    """A rendered street seen again 1.5 m ahead and 0.7 m to the side, 25 deg off the optical
+    axis with no turn. The tuning drives' correct steps stay within 4 deg of their arc, while
+    the wrong poses the old 30 deg let through slid up to 27 deg: the default (20) refuses it;
+    30 took it."""
+    from epigraph_vo.data.frame import Frame
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import make_pose
+
+    seq = StreetSequence(2, seed=5)
+    start = seq.poses_scene[0]
+    slide = start @ make_pose(np.eye(3), [0.7, 0.0, 1.5])
+    images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in (start, slide)]
+    frames = [Frame(0.1 * i, image, seq.K) for i, image in enumerate(images)]
+    for limit, lost in ((None, True), (30.0, False)):
+        vo = VisualOdometry(classical(**({} if limit is None else {"max_arc_deviation_deg": limit})))
+        vo.process(frames[0])
+        est = vo.process(frames[1])
+        assert est.lost == lost, est.message
+
+
 def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
     """A rendered street seen again 1.2 m to the side and 0.3 m ahead (76 deg off the optical
     axis, no turn): no car moves so. Under the default ``max_arc_deviation_deg`` the pair is not
@@ -391,7 +412,7 @@ def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
         est = vo.process(frames[1])
         assert est.lost == lost, est.message
         if lost:
-            assert "beyond odometry.max_arc_deviation_deg=30" in est.message
+            assert f"beyond odometry.max_arc_deviation_deg={config.OdometryConfig().max_arc_deviation_deg:g}" in est.message
     c = est.T_kf_cam[:3, 3]
     assert np.degrees(np.arccos(c @ [1.2, 0.0, 0.3] / np.linalg.norm(c) / np.hypot(1.2, 0.3))) < 3.0
     R = est.T_kf_cam[:3, :3].T  # X_2 = R X_1 + t
