@@ -60,7 +60,7 @@
       max_reverse_mps: 3.0  # a pair whose camera moved backwards while the measured speed (the scale policy's filter, or the external speed) is above this is not believed: a car stops before it reverses, and a wrong pose of far inliers at speed can flip its translation. Retried as the other gates; raise it for a hand-held or flying camera, or one that looks backwards
       guided_retry: true  # where a frame is lost on the keyframe and on the previous frame, match it once more against the nearer of the two among the candidates near the epipolar lines of the motion constant velocity predicts (at highway speed 1 s apart, 2-3x the inliers of the plain ratio test); sift and orb (loftr and xfeat skip it)
       guided_band_px: 8.0  # guided_retry: the band either side of a predicted epipolar line, in pixels of the matcher's working image
-      guided_from_prediction: true  # guided_retry: where the solver's pose on the guided matches is not believed, refine the predicted motion on them instead (ORB-SLAM's motion-model tracking: it keeps the translation's sign), and hold that to the same gates
+      guided_from_prediction: true  # guided_retry: where the solver's pose on the guided matches is not believed, refine the predicted motion on them instead (ORB-SLAM's motion-model tracking: it keeps the translation's sign), and hold that to the same gates; loftr and xfeat, which have no guided search: on their plain matches
       scale_policy: ground_plane  # ground_plane | regressed (network) | constant_speed | external
       speed_prior_mps: 10.0  # constant_speed; the others until their first measurement
       camera_height_m: 1.65  # ground_plane: the camera above the road (KITTI's 1.65 m)

@@ -258,7 +258,9 @@ class OdometryConfig:
     guided_from_prediction: bool = param(True, "guided_retry: where the solver's pose on the guided "
                                          "matches is not believed, refine the predicted motion on "
                                          "them instead (ORB-SLAM's motion-model tracking: it keeps "
-                                         "the translation's sign), and hold that to the same gates")
+                                         "the translation's sign), and hold that to the same gates; "
+                                         "loftr and xfeat, which have no guided search: on their "
+                                         "plain matches")
     scale_policy: str = param("ground_plane", "ground_plane | regressed (network) | constant_speed | "
                               "external", choices=("ground_plane", "regressed", "constant_speed",
                                                    "external"))

@@ -505,6 +505,29 @@ def test_a_highway_frame_whose_guided_pose_reverses_is_tracked_from_the_predicte
             assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 3.0
 
 
+def test_a_matcher_without_a_guided_search_gets_the_predicted_motion_on_its_plain_matches():
+    """XFeat has no guided search. On the same highway frames its pose of the third moves 89 deg
+    off the optical axis, and the arc gate refuses it; the predicted motion refined on its plain
+    matches is tracked, within 5 deg of the true direction. Without it the frame is lost."""
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import invert
+
+    seq = StreetSequence(300, seed=3, route="turns_highway")
+    frames = [seq[i] for i in (170, 180, 190)]
+    truth = (invert(seq.poses[180]) @ seq.poses[190])[:3, 3]
+    for refined in (True, False):
+        cfg = config.from_dict({"matcher": {"name": "xfeat"}, "solver": {"method": "magsac"},
+                                "odometry": {"guided_from_prediction": refined}})
+        vo = VisualOdometry(cfg)
+        *tracked, est = (vo.process(f) for f in frames)
+        assert not any(e.lost for e in tracked)
+        assert est.lost != refined, est.message
+        if refined:
+            assert est.message.startswith("the predicted motion against the plain matches")
+            c = est.T_kf_cam[:3, 3]
+            assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 5.0
+
+
 def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
     """Keyframe A, keyframe B 1.5 m ahead, a frame 2.0 m beyond B: B's landmarks (its inliers
     triangulated with A's baseline in metres) give the pair B -> frame its 2.0 m, noise-free

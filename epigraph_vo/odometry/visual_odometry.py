@@ -14,7 +14,8 @@ succeeds the frame becomes a keyframe, and the message says so. Where that fails
 is matched once more along the epipolar lines of the motion constant velocity predicts
 (``odometry.guided_retry``), and the pair goes through the same solver and gates; where the
 solver's pose is refused there, the predicted motion refined on those matches goes through the
-gates instead (``odometry.guided_from_prediction``, :mod:`epigraph_vo.odometry.motion_model`).
+gates instead (``odometry.guided_from_prediction``, :mod:`epigraph_vo.odometry.motion_model`;
+with a matcher that has no guided search, on its plain matches).
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
 ``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed, a
@@ -212,7 +213,9 @@ class VisualOdometry:
     def _track(self, stamp: float, image: np.ndarray, K: np.ndarray) -> OdometryEstimate:
         """Track against the newest keyframe; where that is lost, against the previous frame;
         where that is lost too, against the nearer of the two again, with matches guided by the
-        predicted motion (``odometry.guided_retry``)."""
+        predicted motion (``odometry.guided_retry``), and from that motion where the solver's
+        pose is refused (``odometry.guided_from_prediction``; with a matcher that cannot guide,
+        on the plain matches)."""
         kf, previous = self.keyframes.newest, self._previous
         try:
             return self._track_against(kf, stamp, image, K)
@@ -226,33 +229,35 @@ class VisualOdometry:
             except TrackingLost as again:
                 failures.append(f"on the previous frame too: {again}")
         reference = previous if previous is not None else kf
-        guided = self._guided_matches(reference, stamp, image, K) if self.config.odometry.guided_retry else None
-        if guided is not None:
-            matches, prediction = guided
-            try:
-                est = self._track_against(reference, stamp, image, K, retry=reference is not kf, matches=matches,
-                                          prediction=prediction if self.config.odometry.guided_from_prediction else None)
-                est.message = (f"matched again along the predicted motion's epipolar lines, on frame "
-                               f"{reference.frame_id}{est.message} ({'; '.join(failures)})")
-                return est
-            except TrackingLost as again:
-                failures.append(f"with matches guided by the predicted motion too: {again}")
+        odo = self.config.odometry
+        prediction = self._predicted_motion(reference, stamp) if odo.guided_retry else None
+        if prediction is not None:
+            F = np.linalg.inv(K).T @ essential_from_relative_pose(prediction) @ np.linalg.inv(reference.K)
+            matches = self.matcher.match_frames_guided(reference.frame_id, reference.image, self._frame_id,
+                                                       image, F, odo.guided_band_px)
+            refine = prediction if odo.guided_from_prediction else None
+            if matches is not None:
+                how, failed = ("matched again along the predicted motion's epipolar lines",
+                               "with matches guided by the predicted motion too")
+            else:  # the matcher has no guided search: the prediction refined on the plain matches
+                how, failed = "the predicted motion against the plain matches", "from the predicted motion too"
+            if matches is not None or refine is not None:
+                try:
+                    est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
+                                              matches=matches, prediction=refine)
+                    est.message = f"{how}, on frame {reference.frame_id}{est.message} ({'; '.join(failures)})"
+                    return est
+                except TrackingLost as again:
+                    failures.append(f"{failed}: {again}")
         raise TrackingLost("; ".join(failures))
 
-    def _guided_matches(self, ref: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray):
-        """``(matches, T_rel)``: the matches of ``ref`` and this frame near the epipolar lines of
-        the motion constant velocity predicts (``odometry.guided_band_px``), and that motion
-        (this camera in ``ref``'s); None without a prediction (no good step yet, or standing
-        still) or where the matcher cannot search so."""
+    def _predicted_motion(self, ref: Keyframe, stamp: float) -> np.ndarray | None:
+        """This camera in ``ref``'s as constant velocity predicts it; None without a prediction
+        (no good step yet, or standing still)."""
         if self._velocity is None:
             return None
-        T_rel = invert(ref.T_odom_cam) @ self._predict(stamp)  # this camera in ref's
-        if np.linalg.norm(T_rel[:3, 3]) < 1e-9:
-            return None
-        F = np.linalg.inv(K).T @ essential_from_relative_pose(T_rel) @ np.linalg.inv(ref.K)
-        matches = self.matcher.match_frames_guided(ref.frame_id, ref.image, self._frame_id, image, F,
-                                                   self.config.odometry.guided_band_px)
-        return None if matches is None else (matches, T_rel)
+        T_rel = invert(ref.T_odom_cam) @ self._predict(stamp)
+        return None if np.linalg.norm(T_rel[:3, 3]) < 1e-9 else T_rel
 
     def _track_against(self, kf: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray,
                        retry: bool = False, matches=None, prediction: np.ndarray | None = None) -> OdometryEstimate:
