@@ -125,24 +125,30 @@ class ScalePolicy:
         self._speed, self._accel, self._refused = speed, 0.0, 0
         self._cov = np.diag([sigma ** 2, accel_var])
 
+    def _in_log(self, speed: float, sigma: float) -> tuple[float, float] | None:
+        """``(log(speed / filtered speed), its variance)``: the innovation as a ratio, with the
+        filter's and the measurement's relative variances; None where either speed is 0."""
+        if self._speed <= 0 or speed <= 0:
+            return None
+        return math.log(speed / self._speed), self._cov[0, 0] / self._speed ** 2 + (sigma / speed) ** 2
+
     def _off_as_a_ratio(self, speed: float, sigma: float) -> bool:
         """Whether ``speed`` is more than ``GATE_RATIO_SIGMAS`` off the filter's as a ratio: a length
         measurement errs by a factor (a road fit at a third of the true length), and where the
         filter is unsure in metres per second (a second or more since its last measurement) a
         factor of 20 can lie within its sigmas there."""
-        if self._speed <= 0 or speed <= 0:
-            return False
-        log_total = self._cov[0, 0] / self._speed ** 2 + (sigma / speed) ** 2
-        return math.log(speed / self._speed) ** 2 > GATE_RATIO_SIGMAS ** 2 * log_total
+        ratio = self._in_log(speed, sigma)
+        return ratio is not None and ratio[0] ** 2 > GATE_RATIO_SIGMAS ** 2 * ratio[1]
 
     def _more_likely_gross(self, speed: float, sigma: float, gross: float) -> bool:
         """Whether ``speed``, from a kind of fit that is gross a share ``gross`` of the time, is
         more likely one of those than a good fit under the filter (in log: a good fit's density
         is the filter's Gaussian, a gross one's even over ``GROSS_LOG_RANGE``)."""
-        if gross <= 0 or self._speed <= 0 or speed <= 0:
+        ratio = self._in_log(speed, sigma) if gross > 0 else None
+        if ratio is None:
             return False
-        log_total = self._cov[0, 0] / self._speed ** 2 + (sigma / speed) ** 2
-        good = math.exp(-0.5 * math.log(speed / self._speed) ** 2 / log_total) / math.sqrt(2 * math.pi * log_total)
+        log_ratio, log_var = ratio
+        good = math.exp(-0.5 * log_ratio ** 2 / log_var) / math.sqrt(2 * math.pi * log_var)
         return gross / GROSS_LOG_RANGE > (1.0 - min(gross, 1.0)) * good
 
     def _update(self, speed: float, sigma: float, gross: float = 0.0) -> None:
