@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from epigraph_vo.geometry import mean_focal, normalize_points
+from epigraph_vo.geometry import invert, mean_focal, normalize_points
 from epigraph_vo.geometry.epipolar import sampson_residuals
 from epigraph_vo.geometry.refine import refine_relative_pose
 from epigraph_vo.geometry.se3 import essential_from_Rt
@@ -26,9 +26,8 @@ from epigraph_vo.solvers.base import PoseEstimate
 def point_map(T_rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(R, t)`` of ``X_2 = R X_1 + t`` with ``|t| = 1`` from ``T_rel``, the pose of camera 2 in
     camera 1 (``PoseEstimate.T_rel``'s inverse)."""
-    R = T_rel[:3, :3].T
-    t = -R @ T_rel[:3, 3]
-    return R, t / np.linalg.norm(t)
+    T = invert(T_rel)
+    return T[:3, :3], T[:3, 3] / np.linalg.norm(T[:3, 3])
 
 
 def pose_from_prediction(matches, K0: np.ndarray, K1: np.ndarray, T_rel: np.ndarray,
