@@ -70,7 +70,12 @@ PREFETCHED = 2  # prefetched frames kept: the one about to be processed and the 
 
 
 class TrackingLost(Exception):
-    """Internal: why a frame could not be tracked (turned into a lost estimate, never raised out)."""
+    """Internal: why a frame could not be tracked (turned into a lost estimate, never raised out);
+    ``matches``: the pair's, where the solver's pose on them was refused (None: not solved)."""
+
+    def __init__(self, why: str, matches=None):
+        super().__init__(why)
+        self.matches = matches
 
 
 class VisualOdometry:
@@ -220,7 +225,7 @@ class VisualOdometry:
         try:
             return self._track_against(kf, stamp, image, K)
         except TrackingLost as why:
-            failures = [str(why)]
+            failures, refused = [str(why)], why  # refused: the last try, against the reference below
         if previous is not None and previous.frame_id != kf.frame_id:
             try:
                 est = self._track_against(previous, stamp, image, K, retry=True)
@@ -228,6 +233,7 @@ class VisualOdometry:
                 return est
             except TrackingLost as again:
                 failures.append(f"on the previous frame too: {again}")
+                refused = again
         reference = previous if previous is not None else kf
         odo = self.config.odometry
         prediction = self._predicted_motion(reference, stamp) if odo.guided_retry else None
@@ -237,14 +243,15 @@ class VisualOdometry:
                                                        image, F, odo.guided_band_px)
             refine = prediction if odo.guided_from_prediction else None
             if matches is not None:
-                how, failed = ("matched again along the predicted motion's epipolar lines",
-                               "with matches guided by the predicted motion too")
-            else:  # the matcher has no guided search: the prediction refined on the plain matches
+                how, failed, again_refused = ("matched again along the predicted motion's epipolar lines",
+                                              "with matches guided by the predicted motion too", None)
+            else:  # no guided search: the prediction refined on the plain matches, whose pose was refused
+                matches, again_refused = refused.matches, refused
                 how, failed = "the predicted motion against the plain matches", "from the predicted motion too"
-            if matches is not None or refine is not None:
+            if matches is not None and (again_refused is None or refine is not None):
                 try:
                     est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
-                                              matches=matches, prediction=refine)
+                                              matches=matches, prediction=refine, refused=again_refused)
                     est.message = f"{how}, on frame {reference.frame_id}{est.message} ({'; '.join(failures)})"
                     return est
                 except TrackingLost as again:
@@ -260,12 +267,14 @@ class VisualOdometry:
         return None if np.linalg.norm(T_rel[:3, 3]) < 1e-9 else T_rel
 
     def _track_against(self, kf: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray,
-                       retry: bool = False, matches=None, prediction: np.ndarray | None = None) -> OdometryEstimate:
+                       retry: bool = False, matches=None, prediction: np.ndarray | None = None,
+                       refused: TrackingLost | None = None) -> OdometryEstimate:
         """Steps 1-5 against reference ``kf``; ``retry``: ``kf`` is the previous frame, not a
         keyframe, and this frame becomes one (the mapper restarts there); ``matches``: the pair's,
-        where they were found otherwise (guided) than by the matcher's plain search;
-        ``prediction``: the predicted motion (this camera in ``kf``'s), refined on the matches
-        where the solver's pose is not believed (``odometry.guided_from_prediction``)."""
+        where they were found otherwise (guided) than by the matcher's plain search, or already
+        (``refused``: why the solver's pose on them was not believed; the solver does not run
+        again); ``prediction``: the predicted motion (this camera in ``kf``'s), refined on the
+        matches where the solver's pose is not believed (``odometry.guided_from_prediction``)."""
         odo = self.config.odometry
         timing: dict[str, float] = {}
 
@@ -276,21 +285,25 @@ class VisualOdometry:
         if len(matches) < odo.min_matches:
             raise TrackingLost(f"{len(matches)} matches < odometry.min_matches={odo.min_matches}")
 
-        estimate = self.solver.solve_pair(matches, kf.K, K, kf.image, image)
-        timing.update(estimate.timing_ms)
         dt = max(stamp - kf.stamp, 0.0)
-        note = ""
-        try:
-            n_inliers, inl, parallax = self._believe(estimate, matches, dt)
-        except TrackingLost as why:
+        note, why = "", refused
+        if why is None:
+            estimate = self.solver.solve_pair(matches, kf.K, K, kf.image, image)
+            timing.update(estimate.timing_ms)
+            try:
+                believed = self._believe(estimate, matches, dt)
+            except TrackingLost as refusal:
+                why = refusal
+        if why is not None:
             if prediction is None:
-                raise
+                raise TrackingLost(str(why), matches) from None
             estimate = pose_from_prediction(matches, kf.K, K, prediction, self.config.solver.threshold_px)
             try:
-                n_inliers, inl, parallax = self._believe(estimate, matches, dt)
+                believed = self._believe(estimate, matches, dt)
             except TrackingLost as again:
                 raise TrackingLost(f"{why}; the predicted motion refined: {again}") from None
             note = f", the predicted motion refined on them ({why})"
+        n_inliers, inl, parallax = believed
         if parallax >= ARC_MIN_FLOW_PX:
             self._road_pitch.add(estimate.R, estimate.t)
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate, dt,
