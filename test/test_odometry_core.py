@@ -483,11 +483,18 @@ def test_a_highway_frame_the_plain_match_loses_is_tracked_along_the_predicted_mo
             assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 2.0
 
 
-def test_a_highway_frame_whose_guided_pose_reverses_is_tracked_from_the_predicted_motion():
-    """Highway frames 1 s (25 m) apart: on the third, the plain match keeps 9 inliers and the
+@pytest.mark.parametrize("matcher, how, why, tolerance_deg", [
+    ("sift", "matched again along the predicted motion's epipolar lines", "(moved backwards", 3.0),
+    ("xfeat", "the predicted motion against the plain matches", "(moved 89 deg off the optical axis", 5.0),
+])
+def test_a_highway_frame_whose_pose_no_car_makes_is_tracked_from_the_predicted_motion(matcher, how, why,
+                                                                                      tolerance_deg):
+    """Highway frames 1 s (25 m) apart. On the third, SIFT's plain match keeps 9 inliers and the
     solver's pose on the guided matches moves backwards at 17 m/s, which the reverse gate
-    refuses. Refined from the predicted motion instead (``guided_from_prediction``), the frame
-    is tracked, forwards, within 3 deg of the true direction; without it the frame is lost."""
+    refuses; XFeat has no guided search, and its pose moves 89 deg off the optical axis, which
+    the arc gate refuses. Refined from the predicted motion instead (``guided_from_prediction``;
+    for XFeat on its plain matches), the frame is tracked, forwards, within 3 (SIFT) and 5
+    (XFeat) deg of the true direction; without it the frame is lost."""
     from epigraph_vo.data.render import StreetSequence
     from epigraph_vo.geometry import invert
 
@@ -495,37 +502,17 @@ def test_a_highway_frame_whose_guided_pose_reverses_is_tracked_from_the_predicte
     frames = [seq[i] for i in (170, 180, 190)]
     truth = (invert(seq.poses[180]) @ seq.poses[190])[:3, 3]
     for refined in (True, False):
-        vo = VisualOdometry(classical(guided_from_prediction=refined))
-        *tracked, est = (vo.process(f) for f in frames)
-        assert not any(e.lost for e in tracked)
-        assert est.lost != refined, est.message
-        if refined:
-            assert "the predicted motion refined on them (moved backwards" in est.message
-            c = est.T_kf_cam[:3, 3]
-            assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 3.0
-
-
-def test_a_matcher_without_a_guided_search_gets_the_predicted_motion_on_its_plain_matches():
-    """XFeat has no guided search. On the same highway frames its pose of the third moves 89 deg
-    off the optical axis, and the arc gate refuses it; the predicted motion refined on its plain
-    matches is tracked, within 5 deg of the true direction. Without it the frame is lost."""
-    from epigraph_vo.data.render import StreetSequence
-    from epigraph_vo.geometry import invert
-
-    seq = StreetSequence(300, seed=3, route="turns_highway")
-    frames = [seq[i] for i in (170, 180, 190)]
-    truth = (invert(seq.poses[180]) @ seq.poses[190])[:3, 3]
-    for refined in (True, False):
-        cfg = config.from_dict({"matcher": {"name": "xfeat"}, "solver": {"method": "magsac"},
+        cfg = config.from_dict({"matcher": {"name": matcher}, "solver": {"method": "magsac"},
                                 "odometry": {"guided_from_prediction": refined}})
         vo = VisualOdometry(cfg)
         *tracked, est = (vo.process(f) for f in frames)
         assert not any(e.lost for e in tracked)
         assert est.lost != refined, est.message
         if refined:
-            assert est.message.startswith("the predicted motion against the plain matches")
+            assert est.message.startswith(how)
+            assert f"the predicted motion refined on them {why}" in est.message
             c = est.T_kf_cam[:3, 3]
-            assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < 5.0
+            assert np.degrees(np.arccos(c @ truth / np.linalg.norm(c) / np.linalg.norm(truth))) < tolerance_deg
 
 
 def test_the_points_two_pairs_share_carry_the_length_from_one_to_the_next():
