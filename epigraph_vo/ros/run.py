@@ -3,6 +3,7 @@ parameter as one line on stderr with exit code 2, as the CLI does."""
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
 import rclpy
@@ -18,7 +19,8 @@ def run(make_node, spin, name: str, args=None) -> int:
     """``make_node()`` then ``spin(node)`` until Ctrl-C or shutdown; the process's exit code.
 
     A parameter that does not fit the config (a wrong type, a value out of its set, a bad
-    extrinsic) ends the node before anything is built: one line on stderr, code 2.
+    extrinsic) ends the node before anything is built: one line on stderr, code 2, and the
+    process ends there (:func:`_exit_now`).
     """
     # the core logs through `logging` (throttled warnings): show its lines beside rclpy's, and
     # only warnings from the libraries below it
@@ -35,13 +37,30 @@ def run(make_node, spin, name: str, args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (EpigraphError, ParameterException) as exc:
-        return _usage_error(name, exc)
+        code = _usage_error(name, exc)
+        if node is None:  # it failed at start-up
+            _exit_now(code)
+        return code
     finally:
         if node is not None:
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _exit_now(code: int) -> None:
+    """End the process without tearing down the middleware under a node that never ran.
+
+    Fast DDS 2.14 can spin for ever deleting a participant while a discovery callback is in
+    flight (``rcl_node_fini`` -> ``DomainParticipant::set_listener``; eProsima/Fast-DDS#6513),
+    and a node that fails at start-up is destroyed exactly then, as its discovery begins: about
+    one bad-parameter ``vo_node`` in 200 printed its error and never exited. Nothing is written
+    yet, so nothing is lost; the operating system frees the sockets and memory.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _usage_error(name: str, exc: Exception) -> int:
