@@ -102,9 +102,14 @@ def split_consensus(name: str) -> tuple[str, str | None]:
     return model, consensus
 
 
-def benchmark_models(consensus: str = "poselib", models_dir: Path = MODELS_DIR) -> list[str]:
+def benchmark_models(consensus: str | None = None, models_dir: Path = MODELS_DIR) -> list[str]:
     """The rows a benchmark gives the shipped network: every head alone (``@none``) and each
-    nullspace head with ``consensus`` (the default solver's form), sorted by file."""
+    nullspace head with ``consensus`` (None: the default solver's, ``solver.consensus``'s
+    default), sorted by file."""
+    if consensus is None:
+        from epigraph_vo.config import SolverConfig
+
+        consensus = SolverConfig().consensus
     names = []
     for name in available_models(models_dir):
         names.append(f"{name}@none")
@@ -126,7 +131,8 @@ class NetworkSolver(RelativePoseSolver):
     refine_kernel_px: the Geman-McClure kernel in pixels of the consensus stage's score and
     refinement, or without a consensus stage of the nullspace head's refinement (0 = the
     eight-point pose as it is); consensus: :data:`~epigraph_vo.solvers.consensus.CONSENSUS`;
-    consensus_prior: the weight each match keeps in the consensus score beside the network's.
+    consensus_prior: the weight each match keeps in the consensus score beside the network's;
+    min_support: the share of the classical pose's inliers a consensus candidate must explain.
     """
 
     name = "network"
