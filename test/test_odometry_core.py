@@ -161,6 +161,24 @@ def test_a_weak_aligned_fit_far_off_is_refused_as_more_likely_gross_than_good():
     assert 27.0 < after(GroundHeight(1.0 / 27.0, _rel_sigma(0.43), "direct", 0.43, gross)) < 29.4
 
 
+def test_a_weak_first_fit_far_from_the_prior_is_refused_and_a_sure_one_taken():
+    """The sample bag at 1.0 s: the first aligned fit, 0.33 m/s at a correlation of 0.39, was
+    taken as the speed while the car drove at 10.7 m/s. Judged against the 10 m/s prior (unsure
+    by a factor e) it is more likely gross than good: the prior stays. The same length from a
+    sure fit, and a weak fit near the prior, are taken."""
+    from epigraph_vo.odometry.road_alignment import _gross_share, _rel_sigma
+    from epigraph_vo.odometry.road_plane import GroundHeight
+
+    def first(fit):
+        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=4.0, speed_accel_time_s=0.0)
+        return f.length(1.0, 0.0, ground=fit), f.measured
+
+    weak = GroundHeight(1.0 / 0.33, _rel_sigma(0.39), "direct", 0.39, _gross_share(0.39))
+    assert first(weak) == (pytest.approx(10.0), False)
+    assert first(weak._replace(gross=0.0)) == (pytest.approx(0.33), True)
+    assert first(weak._replace(height=1.0 / 10.7)) == (pytest.approx(10.7), True)
+
+
 def test_two_road_fits_of_one_pair_are_taken_in_turn_each_by_its_sigma():
     """``odometry.road_direct: both``: the matched and the aligned road of one pair. Two equally
     sure fits give the speed one fit would give updated twice (their mean, surer); a wild one

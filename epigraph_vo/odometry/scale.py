@@ -22,6 +22,12 @@ GATE_RATIO_SIGMAS = 4.0
 # also refused where it is more likely gross than good: the filter's Gaussian in log against a
 # gross length spread evenly in log over GROSS_LOG_RANGE (the aligned fit's candidate heights).
 GROSS_LOG_RANGE = math.log(ROAD_HEIGHTS[1] / ROAD_HEIGHTS[0])
+# Before the first measurement the speed is the prior, unsure by this factor (in log, 1-sigma: a
+# 10 m/s prior spans 3.7-27 m/s): the first measurement, if it may be gross, is judged against
+# it. (On the sample bag at 1.0 s a first aligned fit of 0.33 m/s, correlation 0.39, was taken
+# as the speed while the car drove at 10.7 m/s, and two keyframes later the filter was still
+# there: the drive's ATE went from 0.57 to 5.0 m.)
+PRIOR_LOG_SIGMA = 1.0
 
 
 class ScalePolicy:
@@ -145,15 +151,14 @@ class ScalePolicy:
         more likely one of those than a good fit under the filter (in log: a good fit's density
         is the filter's Gaussian, a gross one's even over ``GROSS_LOG_RANGE``)."""
         ratio = self._in_log(speed, sigma) if gross > 0 else None
-        if ratio is None:
-            return False
-        log_ratio, log_var = ratio
-        good = math.exp(-0.5 * log_ratio ** 2 / log_var) / math.sqrt(2 * math.pi * log_var)
-        return gross / GROSS_LOG_RANGE > (1.0 - min(gross, 1.0)) * good
+        return ratio is not None and _likelier_gross(gross, *ratio)
 
     def _update(self, speed: float, sigma: float, gross: float = 0.0) -> None:
-        if self._speed is None:
-            self._restart(speed, sigma)
+        if self._speed is None:  # the first measurement: judged against the prior speed
+            if not (gross > 0 and speed > 0 and _likelier_gross(
+                    gross, math.log(speed / self.speed_prior_mps),
+                    PRIOR_LOG_SIGMA ** 2 + (sigma / speed) ** 2)):
+                self._restart(speed, sigma)
             return
         innovation, total = speed - self._speed, self._cov[0, 0] + sigma ** 2
         if (innovation ** 2 > GATE_SIGMAS ** 2 * total or self._off_as_a_ratio(speed, sigma)
@@ -167,3 +172,11 @@ class ScalePolicy:
         self._accel += gain[1] * innovation
         self._cov = self._cov - np.outer(gain, self._cov[0])
         self._refused = 0
+
+
+def _likelier_gross(gross: float, log_ratio: float, log_var: float) -> bool:
+    """Whether a length ``log_ratio`` (in log) off the expected one, with the variance
+    ``log_var``, is more likely one of the share ``gross`` of gross fits (their density even over
+    ``GROSS_LOG_RANGE``) than a good fit (the Gaussian)."""
+    good = math.exp(-0.5 * log_ratio ** 2 / log_var) / math.sqrt(2 * math.pi * log_var)
+    return gross / GROSS_LOG_RANGE > (1.0 - min(gross, 1.0)) * good
