@@ -53,7 +53,9 @@ class ScalePolicy:
     reach at speed) the speed goes on by at most that acceleration times that time. When a
     policy has no measurement for a frame (a classical solver under ``regressed``, neither road
     nor landmarks under ``ground_plane``, no external speed yet) the filtered speed carries on
-    so, and before any measurement the prior speed.
+    so, and before any measurement the prior speed; the first measurement, where it may be
+    gross, is judged against that prior (``PRIOR_LOG_SIGMA``) as later ones are against the
+    filter.
     """
 
     def __init__(self, policy: str, speed_prior_mps: float, camera_height_m: float,
