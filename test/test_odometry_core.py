@@ -169,12 +169,13 @@ def test_a_weak_first_fit_far_from_the_prior_is_refused_and_a_sure_one_taken():
     from epigraph_vo.odometry.road_alignment import _gross_share, _rel_sigma
     from epigraph_vo.odometry.road_plane import GroundHeight
 
-    def first(fit):
-        f = ScalePolicy("ground_plane", 10.0, camera_height_m=1.0, speed_accel_mps2=4.0, speed_accel_time_s=0.0)
+    def first(fit, prior=10.0):
+        f = ScalePolicy("ground_plane", prior, camera_height_m=1.0, speed_accel_mps2=4.0, speed_accel_time_s=0.0)
         return f.length(1.0, 0.0, ground=fit), f.measured
 
     weak = GroundHeight(1.0 / 0.33, _rel_sigma(0.39), "direct", 0.39, _gross_share(0.39))
     assert first(weak) == (pytest.approx(10.0), False)
+    assert first(weak, prior=0.0) == (pytest.approx(0.33), True)  # a prior of 0 judges nothing
     assert first(weak._replace(gross=0.0)) == (pytest.approx(0.33), True)
     assert first(weak._replace(height=1.0 / 10.7)) == (pytest.approx(10.7), True)
 

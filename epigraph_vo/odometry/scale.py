@@ -24,9 +24,9 @@ GATE_RATIO_SIGMAS = 4.0
 GROSS_LOG_RANGE = math.log(ROAD_HEIGHTS[1] / ROAD_HEIGHTS[0])
 # Before the first measurement the speed is the prior, unsure by this factor (in log, 1-sigma: a
 # 10 m/s prior spans 3.7-27 m/s): the first measurement, if it may be gross, is judged against
-# it. (On the sample bag at 1.0 s a first aligned fit of 0.33 m/s, correlation 0.39, was taken
-# as the speed while the car drove at 10.7 m/s, and two keyframes later the filter was still
-# there: the drive's ATE went from 0.57 to 5.0 m.)
+# it (a prior of 0 judges none). In a tuning replay of the sample bag at 1.0 s a first aligned
+# fit of 0.33 m/s, correlation 0.39, was taken as the speed while the car drove at 10.7 m/s, and
+# two keyframes later the filter was still there.
 PRIOR_LOG_SIGMA = 1.0
 
 
@@ -157,7 +157,7 @@ class ScalePolicy:
 
     def _update(self, speed: float, sigma: float, gross: float = 0.0) -> None:
         if self._speed is None:  # the first measurement: judged against the prior speed
-            if not (gross > 0 and speed > 0 and _likelier_gross(
+            if not (gross > 0 and speed > 0 and self.speed_prior_mps > 0 and _likelier_gross(
                     gross, math.log(speed / self.speed_prior_mps),
                     PRIOR_LOG_SIGMA ** 2 + (sigma / speed) ** 2)):
                 self._restart(speed, sigma)

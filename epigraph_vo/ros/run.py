@@ -54,9 +54,10 @@ def _exit_now(code: int) -> None:
 
     Fast DDS 2.14 can spin for ever deleting a participant while a discovery callback is in
     flight (``rcl_node_fini`` -> ``DomainParticipant::set_listener``; eProsima/Fast-DDS#6513),
-    and a node that fails at start-up is destroyed exactly then, as its discovery begins: about
-    one bad-parameter ``vo_node`` in 200 printed its error and never exited. Nothing is written
-    yet, so nothing is lost; the operating system frees the sockets and memory.
+    and a node that fails at start-up is destroyed exactly then, as its discovery begins: now
+    and then (once in CI, once in ~150 nodes started nine at once) a bad-parameter ``vo_node``
+    printed its error and never exited. Nothing is written yet, so nothing is lost; the
+    operating system frees the sockets and memory.
     """
     sys.stdout.flush()
     sys.stderr.flush()
