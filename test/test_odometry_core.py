@@ -389,24 +389,36 @@ def test_a_turn_too_sharp_for_the_speed_is_not_believed():
     assert "at 30.0 m/s is a sharper turn than odometry.max_lateral_accel_mps2=10" in est.message
 
 
-def test_a_step_25_deg_off_the_arc_is_not_believed_under_the_default():
-    """A rendered street seen again 1.5 m ahead and 0.7 m to the side, 25 deg off the optical
-    axis with no turn. The tuning drives' correct steps stay within 4 deg of their arc, while
-    the wrong poses the old 30 deg let through slid up to 27 deg: the default (20) refuses it;
-    30 took it."""
+def _street_step(offset_m) -> list:
+    """Two frames 0.1 s apart of the seed-5 street render: the start, and the camera moved by
+    ``offset_m`` in its own frame, with no turn."""
     from epigraph_vo.data.frame import Frame
     from epigraph_vo.data.render import StreetSequence
     from epigraph_vo.geometry import make_pose
 
     seq = StreetSequence(2, seed=5)
     start = seq.poses_scene[0]
-    slide = start @ make_pose(np.eye(3), [0.7, 0.0, 1.5])
-    images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in (start, slide)]
-    frames = [Frame(0.1 * i, image, seq.K) for i, image in enumerate(images)]
+    moved = start @ make_pose(np.eye(3), offset_m)
+    images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in (start, moved)]
+    return [Frame(0.1 * i, image, seq.K) for i, image in enumerate(images)]
+
+
+def _second_under_arc_limit(frames, limit):
+    """The second frame's estimate under ``odometry.max_arc_deviation_deg = limit`` (None: the
+    default), MAGSAC++ solving."""
+    vo = VisualOdometry(classical(**({} if limit is None else {"max_arc_deviation_deg": limit})))
+    vo.process(frames[0])
+    return vo.process(frames[1])
+
+
+def test_a_step_25_deg_off_the_arc_is_not_believed_under_the_default():
+    """A rendered street seen again 1.5 m ahead and 0.7 m to the side, 25 deg off the optical
+    axis with no turn. The tuning drives' correct steps stay within 4 deg of their arc, while
+    the wrong poses the old 30 deg let through slid up to 27 deg: the default (20) refuses it;
+    30 took it."""
+    frames = _street_step([0.7, 0.0, 1.5])
     for limit, lost in ((None, True), (30.0, False)):
-        vo = VisualOdometry(classical(**({} if limit is None else {"max_arc_deviation_deg": limit})))
-        vo.process(frames[0])
-        est = vo.process(frames[1])
+        est = _second_under_arc_limit(frames, limit)
         assert est.lost == lost, est.message
 
 
@@ -415,20 +427,11 @@ def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
     axis, no turn): no car moves so. Under the default ``max_arc_deviation_deg`` the pair is not
     believed and the frame is lost, saying why; with 90 (a hand-held camera) it is tracked, and
     its direction is the true one."""
-    from epigraph_vo.data.frame import Frame
-    from epigraph_vo.data.render import StreetSequence
-    from epigraph_vo.geometry import make_pose
     from epigraph_vo.odometry.visual_odometry import _off_axis_deg
 
-    seq = StreetSequence(2, seed=5)
-    start = seq.poses_scene[0]
-    crab = start @ make_pose(np.eye(3), [1.2, 0.0, 0.3])  # in the camera's own frame: right, ahead
-    images = [np.clip(255 * seq.renderer.render(T), 0, 255).astype(np.uint8) for T in (start, crab)]
-    frames = [Frame(0.1 * i, image, seq.K) for i, image in enumerate(images)]
+    frames = _street_step([1.2, 0.0, 0.3])  # in the camera's own frame: right, ahead
     for limit, lost in ((None, True), (90.0, False)):
-        vo = VisualOdometry(classical(**({} if limit is None else {"max_arc_deviation_deg": limit})))
-        vo.process(frames[0])
-        est = vo.process(frames[1])
+        est = _second_under_arc_limit(frames, limit)
         assert est.lost == lost, est.message
         if lost:
             assert f"beyond odometry.max_arc_deviation_deg={config.OdometryConfig().max_arc_deviation_deg:g}" in est.message
