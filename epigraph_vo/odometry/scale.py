@@ -155,11 +155,17 @@ class ScalePolicy:
         ratio = self._in_log(speed, sigma) if gross > 0 else None
         return ratio is not None and _likelier_gross(gross, *ratio)
 
+    def _gross_against_prior(self, speed: float, sigma: float, gross: float) -> bool:
+        """:meth:`_more_likely_gross` for the first measurement, against the prior speed unsure by
+        ``PRIOR_LOG_SIGMA`` (a prior of 0 judges none)."""
+        if gross <= 0 or speed <= 0 or self.speed_prior_mps <= 0:
+            return False
+        log_var = PRIOR_LOG_SIGMA ** 2 + (sigma / speed) ** 2
+        return _likelier_gross(gross, math.log(speed / self.speed_prior_mps), log_var)
+
     def _update(self, speed: float, sigma: float, gross: float = 0.0) -> None:
-        if self._speed is None:  # the first measurement: judged against the prior speed
-            if not (gross > 0 and speed > 0 and self.speed_prior_mps > 0 and _likelier_gross(
-                    gross, math.log(speed / self.speed_prior_mps),
-                    PRIOR_LOG_SIGMA ** 2 + (sigma / speed) ** 2)):
+        if self._speed is None:  # the first measurement
+            if not self._gross_against_prior(speed, sigma, gross):
                 self._restart(speed, sigma)
             return
         innovation, total = speed - self._speed, self._cov[0, 0] + sigma ** 2

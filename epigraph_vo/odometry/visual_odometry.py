@@ -245,10 +245,10 @@ class VisualOdometry:
             if matches is not None:
                 how, failed, again_refused = ("matched again along the predicted motion's epipolar lines",
                                               "with matches guided by the predicted motion too", None)
-            else:  # no guided search: the prediction refined on the plain matches, whose pose was refused
+            elif refine is not None:  # no guided search: refine on the plain matches, whose pose was refused
                 matches, again_refused = refused.matches, refused
                 how, failed = "the predicted motion against the plain matches", "from the predicted motion too"
-            if matches is not None and (again_refused is None or refine is not None):
+            if matches is not None:
                 try:
                     est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
                                               matches=matches, prediction=refine, refused=again_refused)
