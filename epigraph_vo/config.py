@@ -624,6 +624,9 @@ class SuiteConfig:
     ba_profile: bool = param(True, "also run with ba.enabled and report the BA timing")
     first_samples: int = param(100, "DTE/DRE figure: pairs shown from the start of the sequence", ge=1)
     max_frames: int = param(0, "use only the first N frames of the sequence (0 = all)", ge=0)
+    starts: int = param(1, "streams per spacing of d frames, from frames spread over the first d "
+                        "(at most d); report.md gives each solver's median over them (one start is "
+                        "one draw: a drive's 1.0 s ATE varied 2-6x from start to start)", ge=1)
     match_stats_pairs: int = param(50, "match statistics: pairs sampled per frame separation (0 = all)",
                                    ge=0)
     tsne: TsneConfig = section(TsneConfig, "epigraph-vo tsne")

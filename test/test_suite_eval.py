@@ -38,7 +38,8 @@ def _report(run):
 
 def test_report_has_every_solver_at_every_spacing(suite_run):
     report = _report(suite_run)
-    assert report["spacings"] == [{"spacing_s": 0.1, "offset": 1}, {"spacing_s": 0.2, "offset": 2}]
+    assert report["spacings"] == [{"spacing_s": 0.1, "offset": 1, "starts": [0]},
+                                  {"spacing_s": 0.2, "offset": 2, "starts": [0]}]
     rows = {(r["label"], r["spacing_s"]): r for r in report["runs"]}
     assert set(rows) == {(s, d) for s in ("ransac", "magsac", "poselib") for d in (0.1, 0.2)}
     for (label, spacing), row in rows.items():
@@ -186,6 +187,47 @@ def test_a_spacing_longer_than_the_sequence_is_refused_before_any_run(sequence, 
                  "--out", str(tmp_path), *FAST]) == 2
     assert "1.5 s is 15 frames" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_streams_from_several_first_frames_are_scored_and_their_median_reported(sequence, tmp_path):
+    """``--starts 3`` at 3 frames apart: the streams from frames 0, 1 and 2, each scored; the
+    report gives each one's ATE and the median; the runtime table keeps the streams from 0."""
+    import statistics
+
+    args = ["eval-sequence", "--sequence", str(sequence), "--spacing", "0.1,0.3", "--starts", "3",
+            "--models", "none", "--classical", "magsac", "--out", str(tmp_path), *FAST]
+    assert main(args) == 0
+    run = tmp_path / "latest"
+    report = _report(run)
+    assert report["spacings"] == [{"spacing_s": 0.1, "offset": 1, "starts": [0]},
+                                  {"spacing_s": 0.3, "offset": 3, "starts": [0, 1, 2]}]
+    rows = {(r["spacing_s"], r["start"]): r for r in report["runs"]}
+    assert set(rows) == {(0.1, 0), (0.3, 0), (0.3, 1), (0.3, 2)}
+    for (spacing, start), row in rows.items():
+        stamps = [float(line.split()[0]) for line in
+                  (run / row["dir"] / "trajectory.tum").read_text().splitlines() if line.strip()]
+        assert row["n_frames"] == len(stamps) == (12 if spacing == 0.1 else 4)
+        assert stamps[0] == pytest.approx(0.1 * start) and np.diff(stamps) == pytest.approx(0.1 * row["offset"])
+        assert row["aligned"] and row["metrics"]["ate_rmse"] < 0.1 * row["metrics"]["length_m"]
+    assert len({rows[(0.3, k)]["dir"] for k in range(3)}) == 3  # one folder per stream
+    md = (run / "report.md").read_text()
+    accuracy, runtime = md.split("## Runtime per frame")
+    median = statistics.median(rows[(0.3, k)]["metrics"]["ate_rmse"] for k in range(3))
+    assert "| solver | from 0 | from 1 | from 2 | median |" in accuracy
+    assert f"| {median:.3f} (3 of 3) |" in accuracy
+    assert runtime.count("| magsac | 0.") == 2  # the streams from frame 0 at each spacing
+
+
+def test_a_start_that_leaves_too_few_frames_is_refused_before_any_run(sequence, tmp_path, capsys):
+    """12 frames 5 apart from frame 4: frames 4 and 9, too few to align."""
+    assert main(["eval-sequence", "--sequence", str(sequence), "--spacing", "0.5", "--starts", "5",
+                 "--models", "none", "--out", str(tmp_path), *FAST]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "from frame 4" in err
+    assert list(tmp_path.iterdir()) == []
+    assert main(["eval-sequence", "--sequence", str(sequence), "--starts", "0", "--models", "none",
+                 "--out", str(tmp_path), *FAST]) == 2
+    assert "--starts" in capsys.readouterr().err
 
 
 def test_ctrl_c_leaves_no_results_folder(sequence, tmp_path):

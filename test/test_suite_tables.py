@@ -6,7 +6,7 @@ from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.simulator import make_simulator
 from epigraph_vo.apps.match_stats import consistent_matches
 from epigraph_vo.apps.report import ba_section
-from epigraph_vo.apps.spacing import StridedFrames, rate_hz_of, sample_pairs
+from epigraph_vo.apps.spacing import StridedFrames, rate_hz_of, sample_pairs, start_frames
 from epigraph_vo.apps.suite import SolverSpec, ablated_network, profile_ms, runtime_ms, solver_specs
 from epigraph_vo.matching.base import Matches
 
@@ -22,6 +22,16 @@ def test_every_dth_frame_of_a_prefix_and_again_on_a_second_pass():
     short = StridedFrames(_frames(12), step=2, limit=5)
     assert len(short) == 3 and [round(f.stamp, 1) for f in short] == [0.0, 0.2, 0.4]
     assert rate_hz_of(_frames(5)) == 10.0
+
+
+def test_streams_from_a_later_first_frame_and_their_starts():
+    later = StridedFrames(_frames(12), step=5, start=3)
+    assert len(later) == 2 and [round(f.stamp, 1) for f in later] == [0.3, 0.8]
+    assert len(StridedFrames(_frames(12), step=2, limit=5, start=5)) == 0
+    assert list(StridedFrames(_frames(12), step=2, limit=5, start=5)) == []
+    assert start_frames(10, 1) == [0] and start_frames(1, 5) == [0]
+    assert start_frames(10, 3) == [0, 3, 7] and start_frames(10, 10) == list(range(10))
+    assert start_frames(4, 9) == [0, 1, 2, 3]  # at most d: from frame d is the stream from 0
 
 
 def test_pairs_are_spread_evenly_and_all_when_unlimited():

@@ -5,6 +5,8 @@ not have) print as ``n/a``.
 """
 from __future__ import annotations
 
+import statistics
+
 ACCURACY = (  # (column, metrics key, format)
     ("ATE [m]", "ate_rmse", ".3f"), ("APE t [m]", "ape_t_mean", ".3f"),
     ("APE r [deg]", "ape_r_mean", ".2f"), ("DTE [deg]", "dte_mean", ".2f"),
@@ -44,8 +46,30 @@ def accuracy_section(report: dict) -> str:
     for sp in report["spacings"]:
         runs = [r for r in report["runs"] if r["spacing_s"] == sp["spacing_s"]]
         out += [f"### {sp['spacing_s']:g} s ({sp['offset']} frame{'s' if sp['offset'] > 1 else ''} apart)",
-                "", _table(header, _accuracy_rows(runs))]
+                "", _table(header, _accuracy_rows([r for r in runs if r.get("start", 0) == 0]))]
+        if len(sp.get("starts", [0])) > 1:
+            out += [starts_table(runs, sp["starts"])]
     return "\n".join(out)
+
+
+def starts_table(runs: list[dict], starts: list[int]) -> str:
+    """ATE of each solver from each first frame, and the median over the aligned ones."""
+    lines = [f"ATE [m] of the streams from frames {', '.join(map(str, starts))} (lost frames; "
+             f"the table above is the one from frame 0); median over the aligned streams:", ""]
+    rows = []
+    for label in dict.fromkeys(r["label"] for r in runs):
+        mine = {r.get("start", 0): r for r in runs if r["label"] == label}
+        cells, ates = [], []
+        for k in starts:
+            r = mine.get(k)
+            if r is None or not r.get("aligned", True) or r["metrics"]["ate_rmse"] is None:
+                cells.append("not aligned" if r is not None else "-")
+                continue
+            ates.append(r["metrics"]["ate_rmse"])
+            cells.append(_fmt(ates[-1], ".3f") + (f" ({r['n_lost']})" if r["n_lost"] else ""))
+        median = _fmt(statistics.median(ates) if ates else None, ".3f")
+        rows.append([label] + cells + [f"{median} ({len(ates)} of {len(starts)})"])
+    return "\n".join(lines) + "\n" + _table(["solver"] + [f"from {k}" for k in starts] + ["median"], rows)
 
 
 def _pose_ms(runtime: dict):
@@ -61,13 +85,14 @@ def runtime_section(report: dict) -> str:
     header = ["solver", "spacing [s]"] + [c for c, _ in RUNTIME] + ["pose stage / baseline",
                                                                     "total / baseline"]
     rows = []
-    for r in report["runs"]:
-        base = next((b for b in report["runs"] if b["spacing_s"] == r["spacing_s"]), r)
+    runs = [r for r in report["runs"] if r.get("start", 0) == 0]  # the streams from frame 0
+    for r in runs:
+        base = next((b for b in runs if b["spacing_s"] == r["spacing_s"]), r)
         mine, theirs = r["runtime_ms"], base["runtime_ms"]
         rows.append([r["label"], f"{r['spacing_s']:g}"] + [_fmt(mine[k]) for _, k in RUNTIME]
                     + [_fmt(_ratio(_pose_ms(mine), _pose_ms(theirs))),
                        _fmt(_ratio(mine["total"], theirs["total"]))])
-    baseline = report["runs"][0]["label"] if report["runs"] else "-"
+    baseline = runs[0]["label"] if runs else "-"
     return "\n".join(["## Runtime per frame [ms, mean over tracked frames]", "",
                       f"Preprocessing is matching plus graph construction; the network output is the "
                       f"forward pass plus the pose from its head; baseline: `{baseline}` at the same "

@@ -15,25 +15,35 @@ DEFAULT_RATE_HZ = 10.0  # KITTI's camera rate, used when a sequence is too short
 
 
 class StridedFrames:
-    """Every ``step``-th frame of ``frames`` (from the first), among its first ``limit`` (0 = all).
+    """Every ``step``-th frame of ``frames`` from frame ``start``, among its first ``limit``
+    (0 = all).
 
     Iterable again and again (each pass re-reads ``frames``); ``len`` serves the progress bar.
     """
 
-    def __init__(self, frames: Iterable, step: int, limit: int = 0):
-        self.frames, self.step = frames, max(1, int(step))
+    def __init__(self, frames: Iterable, step: int, limit: int = 0, start: int = 0):
+        self.frames, self.step, self.start = frames, max(1, int(step)), max(0, int(start))
         total = len(frames) if hasattr(frames, "__len__") else None
         self.limit = min(limit, total) if limit > 0 and total is not None else (limit or total)
 
     def __len__(self) -> int:
-        return 0 if not self.limit else (self.limit - 1) // self.step + 1
+        return 0 if not self.limit or self.limit <= self.start else \
+            (self.limit - 1 - self.start) // self.step + 1
 
     def __iter__(self) -> Iterator:
         for i, frame in enumerate(self.frames):
             if self.limit and i >= self.limit:
                 return
-            if i % self.step == 0:
+            if i >= self.start and (i - self.start) % self.step == 0:
                 yield frame
+
+
+def start_frames(offset: int, starts: int) -> list[int]:
+    """The first frames of ``starts`` streams ``offset`` frames apart, spread evenly over the
+    first ``offset`` frames (``[0]`` for one; at most ``offset`` of them: a stream from frame
+    ``offset`` would be the one from 0, a frame shorter)."""
+    n = max(1, min(int(starts), int(offset)))
+    return sorted({int(round(j * offset / n)) for j in range(n)})
 
 
 def rate_hz_of(frames, gt_stamps: np.ndarray | None = None) -> float:

@@ -3,7 +3,9 @@
 ``EvaluationSuite.run()`` reads as its steps:
 
 1. the main table: every solver (classical baselines and each network model) at every spacing,
-   each an :class:`~epigraph_vo.apps.pipeline.OdometryPipeline` run on every ``d``-th frame;
+   each an :class:`~epigraph_vo.apps.pipeline.OdometryPipeline` run on every ``d``-th frame
+   (from frame 0, and with ``suite.starts`` above 1 from further frames among the first ``d``:
+   at wide spacings one stream is one draw of a chaotic run);
 2. the k-NN ablation: one network model (suite.ablation_model, else the default) with each
    graph variant;
 3. the BA profile: that model (else the first baseline) with ``ba.enabled``, the timing the
@@ -28,7 +30,7 @@ import numpy as np
 
 from epigraph_vo.config import SuiteConfig
 from epigraph_vo.errors import EpigraphError
-from epigraph_vo.apps.spacing import StridedFrames, offsets_for, rate_hz_of
+from epigraph_vo.apps.spacing import StridedFrames, offsets_for, rate_hz_of, start_frames
 
 log = logging.getLogger(__name__)
 
@@ -152,6 +154,7 @@ class EvaluationSuite:
         self.out, self.source, self.progress = Path(out_dir), source, progress
         self.rate_hz = rate_hz_of(frames, np.asarray(gt[0]))
         self.offsets = dict(zip(cfg.spacings, offsets_for(cfg.spacings, self.rate_hz)))
+        self.starts = {s: start_frames(d, cfg.starts) for s, d in self.offsets.items()}
         self._check_spacings()
         self._runs: dict[tuple, dict] = {}
         self._evaluations: dict[tuple, object] = {}
@@ -164,7 +167,8 @@ class EvaluationSuite:
         report = {"source": self.source, "created": time.strftime("%Y-%m-%d %H:%M:%S"),
                   "rate_hz": self.rate_hz, "n_frames": n_frames, "align": ALIGN,
                   "matcher": self.cfg.pipeline.matcher.name,
-                  "spacings": [{"spacing_s": s, "offset": d} for s, d in self.offsets.items()]}
+                  "spacings": [{"spacing_s": s, "offset": d, "starts": self.starts[s]}
+                               for s, d in self.offsets.items()]}
         with self._progress(specs):
             report["runs"] = self._main_table(specs)
             report["ablation"] = self._ablation(specs)
@@ -177,7 +181,8 @@ class EvaluationSuite:
     # -- steps ---------------------------------------------------------------------------------
 
     def _main_table(self, specs: list[SolverSpec]) -> list[dict]:
-        return [self._run(spec, s) for s in self.cfg.spacings for spec in specs]
+        return [self._run(spec, s, start=k) for s in self.cfg.spacings for k in self.starts[s]
+                for spec in specs]
 
     def _ablation(self, specs: list[SolverSpec]) -> dict:
         network = ablated_network(self.cfg, specs)
@@ -195,7 +200,7 @@ class EvaluationSuite:
         spec = ablated_network(self.cfg, specs) or specs[0]
         spacing = self.cfg.ablation_spacing
         with_ba = self._run(spec, spacing, ba=True)
-        ba_timing = self._ba_timing.get((spec, spacing, True))
+        ba_timing = self._ba_timing.get((spec, spacing, True, 0))
         if not ba_timing:
             return {"skipped": "the pipeline reported no BA timing (timing.json has no 'ba')",
                     "with_ba": with_ba}
@@ -219,8 +224,8 @@ class EvaluationSuite:
 
         written = []
         for spacing in self.cfg.spacings:
-            results = {s.label: self._evaluations[(s, spacing, False)] for s in specs
-                       if self._evaluations[(s, spacing, False)] is not None}
+            results = {s.label: self._evaluations[(s, spacing, False, 0)] for s in specs
+                       if self._evaluations[(s, spacing, False, 0)] is not None}
             if not results:  # no run of this spacing could be aligned: nothing to draw
                 continue
             tag = f"{spacing:g}s"
@@ -240,9 +245,11 @@ class EvaluationSuite:
             raise SuiteError("suite.spacings is empty")
         spacings = list(self.cfg.spacings) + [self.cfg.ablation_spacing]
         for spacing, offset in zip(spacings, offsets_for(spacings, self.rate_hz)):
-            if len(StridedFrames(self.frames, offset, self.cfg.max_frames)) < MIN_FRAMES:
+            last = max(self.starts.get(spacing, [0]))
+            if len(StridedFrames(self.frames, offset, self.cfg.max_frames, last)) < MIN_FRAMES:
+                start = f" from frame {last}" if last else ""
                 raise SuiteError(f"{self.source}: {spacing:g} s is {offset} frames at {self.rate_hz:.3g} Hz, "
-                                 f"which leaves fewer than {MIN_FRAMES} of its frames to evaluate")
+                                 f"which leaves fewer than {MIN_FRAMES} of its frames{start} to evaluate")
 
     # -- one pipeline run ------------------------------------------------------------------------
 
@@ -251,14 +258,15 @@ class EvaluationSuite:
         """One bar over every pipeline run of the three tables (each run has its own frame bar)."""
         from tqdm import tqdm
 
-        planned = {(s, sp, False) for s in specs for sp in self.cfg.spacings}
+        planned = {(s, sp, False, k) for s in specs for sp in self.cfg.spacings for k in self.starts[sp]}
         network = ablated_network(self.cfg, specs)
         if network is not None:
-            planned |= {(SolverSpec("network", network.model, v), self.cfg.ablation_spacing, False)
+            planned |= {(SolverSpec("network", network.model, v), self.cfg.ablation_spacing, False, 0)
                         for v in self.cfg.ablation_variants}
         if self.cfg.ba_profile:
             ba_spec = network or specs[0]
-            planned |= {(ba_spec, self.cfg.ablation_spacing, True), (ba_spec, self.cfg.ablation_spacing, False)}
+            planned |= {(ba_spec, self.cfg.ablation_spacing, True, 0),
+                        (ba_spec, self.cfg.ablation_spacing, False, 0)}
         with tqdm(total=len(planned), desc="eval-sequence", unit="run", disable=not self.progress) as bar:
             self._bar = bar
             try:
@@ -269,32 +277,32 @@ class EvaluationSuite:
     def _offset(self, spacing: float) -> int:
         return offsets_for([spacing], self.rate_hz)[0]
 
-    def _run(self, spec: SolverSpec, spacing: float, ba: bool = False) -> dict:
-        """The table row of ``spec`` at ``spacing`` (run once, then reused)."""
-        key = (spec, spacing, ba)
+    def _run(self, spec: SolverSpec, spacing: float, ba: bool = False, start: int = 0) -> dict:
+        """The table row of ``spec`` at ``spacing`` from frame ``start`` (run once, then reused)."""
+        key = (spec, spacing, ba, start)
         if key not in self._runs:
-            self._runs[key] = self._replay(spec, spacing, ba)
+            self._runs[key] = self._replay(*key)
             if self._bar is not None:
                 self._bar.update()
         return dict(self._runs[key])
 
-    def _replay(self, spec: SolverSpec, spacing: float, ba: bool) -> dict:
+    def _replay(self, spec: SolverSpec, spacing: float, ba: bool, start: int) -> dict:
         from epigraph_vo.apps.pipeline import OdometryPipeline
         from epigraph_vo.odometry.visual_odometry import VisualOdometry
 
         offset = self._offset(spacing)
         cfg = self._pipeline_config(spec, ba, spacing)
-        name = f"runs/{spacing:g}s/{spec.slug}{'+ba' if ba else ''}"
-        frames = StridedFrames(self.frames, offset, self.cfg.max_frames)
+        name = f"runs/{spacing:g}s{f'_from{start}' if start else ''}/{spec.slug}{'+ba' if ba else ''}"
+        frames = StridedFrames(self.frames, offset, self.cfg.max_frames, start)
         vo = VisualOdometry(cfg)  # the ablation variant is the config's graph.variant
         result = OdometryPipeline(frames, cfg, self.out / name, gt=self.gt, vo=vo,
                                   progress=self.progress).run()
         evaluation, note = self._evaluate(result)
-        self._evaluations[(spec, spacing, ba)] = evaluation
-        self._ba_timing[(spec, spacing, ba)] = result.timing.get("ba")
+        self._evaluations[(spec, spacing, ba, start)] = evaluation
+        self._ba_timing[(spec, spacing, ba, start)] = result.timing.get("ba")
         metrics = evaluation.to_dict() if evaluation is not None else dict.fromkeys(METRIC_KEYS)
         return {"label": spec.label, "method": spec.method, "model": spec.model,
-                "variant": spec.variant, "spacing_s": spacing, "offset": offset, "ba": ba,
+                "variant": spec.variant, "spacing_s": spacing, "offset": offset, "start": start, "ba": ba,
                 "dir": name, "n_frames": len(result.poses), "n_lost": int(result.n_lost),
                 "aligned": evaluation is not None, "note": note,
                 "metrics": {k: metrics[k] for k in METRIC_KEYS},

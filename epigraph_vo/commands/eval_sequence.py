@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from epigraph_vo.commands import _suite_args
+from epigraph_vo.commands._types import bounded
 
 NAME = "eval-sequence"
 HELP = "evaluate solvers and network models on a sequence at several spacings (report.md, report.json, plots)"
@@ -22,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "none, ARCH/HEAD names or .pt paths (suite.models)")
     parser.add_argument("--classical", metavar="NAMES",
                         help="classical baselines, comma-separated, or none (suite.classical)")
+    parser.add_argument("--starts", type=bounded(int, 1), metavar="N",
+                        help="streams per spacing, from frames spread over its first d; the report "
+                             "gives each solver's median over them (suite.starts)")
     _suite_args.add_out(parser)
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
@@ -39,8 +43,8 @@ def run(args: argparse.Namespace) -> int:
     from epigraph_vo.apps.suite import EvaluationSuite
 
     check_results_base(args.out)
-    extra = {k: v for k, v in (("models", _names(args.models)), ("classical", _names(args.classical)))
-             if v is not None}
+    extra = {k: v for k, v in (("models", _names(args.models)), ("classical", _names(args.classical)),
+                               ("starts", args.starts)) if v is not None}
     cfg = _suite_args.suite_config(args, extra)
     frames, gt, source = _suite_args.open_source(args, cfg)
     with results_folder(args.out) as out:
