@@ -70,7 +70,7 @@ def test_the_ablation_runs_the_default_solver_not_the_first_row():
     cfg = SuiteConfig(models=["all"], classical=["magsac"])
     specs = solver_specs(cfg)
     assert specs[1].model.startswith("crossgraph/")  # "all" lists the architectures alphabetically
-    assert ablated_network(cfg, specs).model == "gcn3gat/nullspace@poselib"
+    assert ablated_network(cfg, specs).model == f"gcn3gat/nullspace@{cfg.pipeline.solver.consensus}"
     chosen = SuiteConfig(models=["all"], ablation_model="gin_sumpool/nullspace@none")
     assert ablated_network(chosen, specs).model == "gin_sumpool/nullspace@none"
     assert ablated_network(cfg, [SolverSpec("magsac")]) is None
