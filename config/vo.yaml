@@ -44,9 +44,9 @@
       device: auto  # network and regressor: auto | cpu | cuda | cuda:N
       torch_threads: 1  # network and regressor: torch CPU threads, process-wide (more oversubscribe a small CPU); 0 = torch's
       refine_kernel_px: 0.5  # network: Geman-McClure kernel (px) of the consensus score and refinement, and of the nullspace head's own refinement without consensus (0 = off there)
-      consensus: both  # network: robust stage over all matches, guided by the weights, the classical poses candidates: poselib | magsac | both | none (the head alone); MODEL@CONSENSUS overrides it
-      consensus_prior: 0.1  # network consensus: weight each match keeps in the support and the cost beside the network's (1 = every match alike: the support is the inlier count, and the network only proposes)
-      consensus_same_motion_deg: 5.0  # network consensus: candidates within this angle (rotation and translation direction) of the best supported one are its motion; the lowest-cost of them is refined into the answer
+      consensus: poselib  # network: robust stage over all matches, guided by the weights, the classical pose a candidate: poselib | magsac | both | none (the head alone); MODEL@CONSENSUS overrides it
+      consensus_prior: 0.1  # network consensus: weight each match keeps in the score beside the network's (1 = every match alike: the network only proposes)
+      consensus_min_support: 1.0  # network consensus: a pose is chosen only if it explains this share of the matches the best classical pose explains (1: never fewer; 0: the weights alone decide)
     odometry:  # keyframes, scale and tracking loss
       keyframe_buffer: 10  # keyframes kept (the BA window reads from them)
       kf_min_parallax_px: 12.0  # new keyframe once the median inlier flow exceeds this (6, a keyframe every frame at driving speed, gave the tuning drive a steadier scale but, with BA on, node steps of up to 3x the true motion: docs/BENCHMARKS.md)

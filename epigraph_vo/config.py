@@ -187,18 +187,19 @@ class SolverConfig:
     refine_kernel_px: float = param(0.5, "network: Geman-McClure kernel (px) of the consensus score "
                                     "and refinement, and of the nullspace head's own refinement "
                                     "without consensus (0 = off there)", ge=0.0)
-    consensus: str = param("both", "network: robust stage over all matches, guided by the "
-                           "weights, the classical poses candidates: poselib | magsac | both | "
+    consensus: str = param("poselib", "network: robust stage over all matches, guided by the "
+                           "weights, the classical pose a candidate: poselib | magsac | both | "
                            "none (the head alone); MODEL@CONSENSUS overrides it",
                            choices=("poselib", "magsac", "both", "none"))
-    consensus_prior: float = param(0.1, "network consensus: weight each match keeps in the support "
-                                   "and the cost beside the network's (1 = every match alike: the "
-                                   "support is the inlier count, and the network only proposes)",
-                                   ge=0.0, le=1.0)
-    consensus_same_motion_deg: float = param(5.0, "network consensus: candidates within this angle "
-                                             "(rotation and translation direction) of the best "
-                                             "supported one are its motion; the lowest-cost of "
-                                             "them is refined into the answer", gt=0.0, le=180.0)
+    consensus_prior: float = param(0.1, "network consensus: weight each match keeps in the score "
+                                   "beside the network's (1 = every match alike: the network only "
+                                   "proposes)", ge=0.0, le=1.0)
+
+
+    consensus_min_support: float = param(1.0, "network consensus: a pose is chosen only if it "
+                                         "explains this share of the matches the best classical "
+                                         "pose explains (1: never fewer; 0: the weights alone decide)",
+                                         ge=0.0, le=1.0)
 
     def problems(self) -> dict[str, str]:
         consensus = self.model.rpartition("@")[2] if "@" in self.model else self.consensus

@@ -166,41 +166,37 @@ def _two_motions(rng, n_true=80, n_wrong=160):
     return matches, K, T[:3, :3], T[:3, 3] / np.linalg.norm(T[:3, 3])
 
 
-def test_the_consensus_counts_every_match_alike_at_prior_1_and_follows_trusted_weights_below():
+def test_the_consensus_keeps_the_classical_floor_and_follows_trusted_weights_only_if_told():
     """Where a larger coherent wrong motion outvotes the true one, PoseLib alone takes it.
-    The consensus stage with prior 1 (the support is the inlier count, the classical criterion)
-    takes that larger consensus too. With the network's weights high on the true matches (prior
-    0.1) the run on the trusted matches proposes the true motion, and its weighted support
-    (80 x 0.91 against 160 x 0.145) makes it the answer. Without weights the classical pose stands."""
+    The consensus stage with prior 1 (the classical score) keeps PoseLib's answer: its floor.
+    With the network's weights high on the true matches (prior 0.1) the run on the trusted
+    matches proposes the true motion, which explains fewer matches than PoseLib's: the support
+    gate (min_support 1, the default) keeps the floor; without it (0) the weights decide."""
     from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
-    from epigraph_vo.geometry import so3_exp
-    from epigraph_vo.solvers.consensus import Candidate, ConsensusStage
+    from epigraph_vo.solvers.consensus import ConsensusStage
 
-    def stage(method="poselib", prior=1.0):
+    def stage(method="poselib", prior=1.0, min_support=1.0):
         return ConsensusStage(method, 1.0, 0.999, 10000, prior=prior, kernel_px=0.5,
-                              min_iterations=100, same_motion_deg=5.0)
+                              min_iterations=100, min_support=min_support)
 
     matches, K, R, t = _two_motions(np.random.default_rng(4))
     weights = np.concatenate([np.full(80, 0.9), np.full(160, 0.05)])
     error = lambda d: max(float(dre_deg(R, d.R)), float(dte_deg(t, d.t)))  # noqa: E731
-    counted = stage()
-    classical = counted.classical(matches, K, K)
+    floor = stage()
+    classical = floor.classical(matches, K, K)
     assert classical["poselib"].ok and error(classical["poselib"]) > 10.0  # PoseLib took the 160
     timing: dict = {}
-    kept = counted.decide(matches, K, K, classical, [], weights, timing)
+    kept = floor.decide(matches, K, K, classical, [], weights, timing)
     assert error(kept) > 10.0  # the larger consensus, whichever run found it
     assert set(timing) == {"guided", "select"}
-    chosen = stage(prior=0.1).decide(matches, K, K, classical, [], weights, {})
+    gated = stage(prior=0.1).decide(matches, K, K, classical, [], weights, {})
+    assert gated.source.startswith("poselib") and gated.inliers.sum() >= classical["poselib"].inliers.sum() * 0.95
+    chosen = stage(prior=0.1, min_support=0.0).decide(matches, K, K, classical, [], weights, {})
     assert chosen.source.startswith("guided") and error(chosen) < 1.0
     assert chosen.inliers[:80].mean() > 0.9 and chosen.inliers[80:].mean() < 0.1
     assert set(stage("both").classical(matches, K, K)) == {"poselib", "magsac"}
     # no weights (a regression head): every match counts fully, the classical pose stands
-    assert stage(prior=0.1).decide(matches, K, K, classical, [], None, {}).source.startswith("poselib")
-    # one motion: within 5 deg in rotation and in the direction of t, whose sign counts
-    same = stage()._same_motion
-    turned = Candidate("a", so3_exp([0.0, np.radians(4.0), 0.0]) @ R, t)
-    assert same(Candidate("b", R, t), turned) and not same(Candidate("b", R, t), Candidate("c", R, -t))
-    assert not same(Candidate("b", R, t), Candidate("d", so3_exp([0.0, np.radians(6.0), 0.0]) @ R, t))
+    assert stage(prior=0.1, min_support=0.0).decide(matches, K, K, classical, [], None, {}).source.startswith("poselib")
 
 
 def test_plus_magsac_is_not_a_head_and_consensus_suffixes_resolve(tmp_path):

@@ -1,5 +1,5 @@
 """The network solver's consensus stage: a robust estimator over *all* matches, guided by the
-network's per-match inlier weights, with the classical solvers' own answers among its candidates.
+network's per-match inlier weights, that cannot lose the classical solver's own answer.
 
 ``solver.consensus`` names the classical solver (``poselib``, ``magsac`` or ``both``; ``none``
 skips the stage and the network's head answers alone). For one pair
@@ -17,32 +17,25 @@ skips the stage and the network's head answers alone). For one pair
    sampling, so it ends at the largest consensus whatever the order.)
 3. the network head's own pose, that pose refined under the network's weights (the answer of
    ``solver.consensus: none``) and the second consensus ``E1`` of the graph are candidates too;
-4. every candidate is scored on all matches by its weighted support: the sum, over the matches
-   it explains (Sampson error below ``solver.threshold_px``), of ``prior + (1 - prior) w_i``
-   (``solver.consensus_prior``; ``prior = 1`` counts the inliers, the classical score). The best
-   supported candidate says which motion the pair shows; the candidates within
-   ``solver.consensus_same_motion_deg`` of it (rotation and translation direction) are that
-   motion;
-5. of them, the one of the lowest robust cost, the Geman-McClure cost of the weighted Sampson
-   errors at the kernel scale ``solver.refine_kernel_px`` (a smooth, bounded MSAC), is refined on
-   all matches under that cost (:func:`epigraph_vo.geometry.refine.refine_relative_pose`), and
-   the refined pose stands where it costs no more.
+4. every candidate is scored on all matches by one robust cost, the Geman-McClure cost of the
+   Sampson errors at the kernel scale ``solver.refine_kernel_px`` (a smooth, bounded MSAC),
+   each match weighing ``prior + (1 - prior) w_i`` (``solver.consensus_prior``; ``prior = 1``
+   weighs every match alike and the network only proposes); the lowest cost wins;
+5. the winner is refined on all matches under that same weighted cost
+   (:func:`epigraph_vo.geometry.refine.refine_relative_pose`), and the refined pose stands where
+   it costs no more.
 
-Why the support decides the motion, and the cost only finishes it. The stage first took the
-candidate of the lowest weighted cost among those that explain as many matches as the classical
-pose (a support gate). On the tuning drives' pairs 10 frames apart that gate refused the right
-candidate in a tenth of the pairs (61 % and 78 % solved, seeds 56 and 57, against 71 % and 84 %
-now): a cost at a 0.5 px kernel ranks poses by how tightly they fit, which tells a good pose from
-a slightly better one, not one motion from another. The support counts the matches each motion
-explains, as RANSAC does, with the network's weight on each. (A truncated-quadratic MSAC score at
-the inlier threshold and PoseLib's Cauchy refinement on all matches were tried before it:
-docs/NETWORK.md.)
+(A truncated-quadratic MSAC score at the inlier threshold and PoseLib's Cauchy refinement on all
+matches were tried first: on a rendered tuning drive that was never trained on, they picked and
+pulled poses 0.03-0.06 deg worse in median than PoseLib alone; the outliers' Cauchy tails bias a
+refinement over all matches, and a 1 px truncation ranks poses within the noise arbitrarily.)
 
-The classical solvers' poses are always among the candidates. With ``prior = 1`` the motion is
-the one of the most inliers, the classical solvers' own criterion, and the network only proposes
-and refines. With ``prior < 1`` the network may overrule a larger consensus where the matches it
-trusts support another motion better (repeated structure at 90 % outliers outvotes the true
-motion).
+The classical solvers' poses are always among the candidates and are scored like the others, so
+the stage's answer costs at most what each classical answer costs under the stage's score: with
+``prior = 1`` a robust consensus criterion over every match, like the classical solver's own.
+With ``prior < 1`` the network may overrule a larger consensus only where the matches it trusts
+support another pose clearly better (repeated structure at 90 % outliers outvotes the true
+motion; the network's weights do not follow it).
 """
 from __future__ import annotations
 
@@ -51,7 +44,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
 from epigraph_vo.geometry import mean_focal, normalize_points
 from epigraph_vo.geometry.epipolar import sampson_residuals
 from epigraph_vo.geometry.refine import geman_mcclure, refine_relative_pose
@@ -93,17 +85,17 @@ class ConsensusStage:
     solvers' (threshold_px also decides the inliers of the answer); max_iterations: PoseLib's
     cap and min_iterations its draws before the adaptive stop (those of the classical PoseLib
     solver, so its candidate is that solver's own answer); prior: the weight every match keeps
-    in the support and the cost; kernel_px: the cost's and the refinement's Geman-McClure scale;
-    same_motion_deg: the angle within which two candidates are one motion.
+    in the score; kernel_px: the score's and the refinement's Geman-McClure scale; min_support:
+    the share of the classical floor's inliers a candidate must explain to be chosen.
     ``solvers``: the classical solvers by name, run in that order by :meth:`classical`."""
 
     def __init__(self, method: str, threshold_px: float, confidence: float,
                  max_iterations: int, prior: float, kernel_px: float, min_iterations: int,
-                 same_motion_deg: float):
+                 min_support: float):
         from epigraph_vo.solvers.classical import MagsacSolver, PoselibSolver
 
         self.method, self.threshold_px, self.prior = method, float(threshold_px), float(prior)
-        self.same_motion_deg = float(same_motion_deg)
+        self.min_support = float(min_support)
         self.kernel_px = float(kernel_px)
         self.poselib = PoselibSolver(threshold_px, confidence, max_iterations, min_iterations)
         magsac = MagsacSolver(threshold_px, confidence, max_iterations)
@@ -134,32 +126,36 @@ class ConsensusStage:
         w = np.ones(len(matches)) if weights is None else \
             self.prior + (1.0 - self.prior) * np.asarray(weights, float)
         pool = [c for c in pool if np.isfinite(c.R).all() and np.isfinite(c.t).all()]
-        if not pool:
-            return None
         errors = {id(c): sampson_px(c.R, c.t, x1, x2, focal) for c in pool}
-        winner = max(pool, key=lambda c: float(w[errors[id(c)] < self.threshold_px].sum()))
-        motion = [c for c in pool if self._same_motion(c, winner)]
-        cost = {id(c): geman_mcclure(errors[id(c)], w, self.kernel_px ** 2) for c in motion}
-        best = min(motion, key=lambda c: cost[id(c)])
-        decision = self._refined(best, cost[id(best)], errors[id(best)], x1, x2, w, focal)
+        floor = self._floor_support(pool, errors, set(classical))
+        scored = [(geman_mcclure(errors[id(c)], w, self.kernel_px ** 2), c) for c in pool
+                  if self._supported(errors[id(c)], floor)]
+        if not scored:
+            return None
+        cost, best = min(scored, key=lambda sc: sc[0])
+        decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, floor)
         timing["select"] = ms_since(tic)
         return decision
 
-    def _same_motion(self, a: Candidate, b: Candidate) -> bool:
-        """Whether two poses are one motion: rotations and translation directions within
-        ``same_motion_deg`` (the sign of ``t`` counts: a flipped translation is another motion)."""
-        return bool(max(dre_deg(a.R, b.R), dte_deg(a.t, b.t)) <= self.same_motion_deg)
+    def _floor_support(self, pool, errors: dict, classical: set) -> int:
+        """The most matches a classical candidate explains (Sampson error below the threshold)."""
+        counts = [int((errors[id(c)] < self.threshold_px).sum()) for c in pool if c.source in classical]
+        return max(counts, default=0)
 
-    def _refined(self, best: Candidate, cost: float, errors_px: np.ndarray, x1, x2, w,
-                 focal: float) -> Decision:
+    def _supported(self, errors_px: np.ndarray, floor: int) -> bool:
+        """Whether a pose explains at least ``min_support`` of the classical floor's matches."""
+        return int((errors_px < self.threshold_px).sum()) >= self.min_support * floor
+
+    def _refined(self, best: Candidate, cost: float, errors_px: np.ndarray, x1, x2, w, focal: float,
+                 floor: int) -> Decision:
         """Step 5: ``best`` (its Sampson errors ``errors_px``) refined under the weighted robust
-        cost on every match, kept if no costlier."""
+        cost on every match, kept if no costlier and still supported."""
         R, t, source = best.R, best.t, best.source
         R2, t2 = refine_relative_pose([(R, t)], x1, x2, w, self.kernel_px / focal)
         if np.isfinite(R2).all() and np.isfinite(t2).all():
             errors2 = sampson_px(R2, t2, x1, x2, focal)
             cost2 = geman_mcclure(errors2, w, self.kernel_px ** 2)
-            if cost2 <= cost:
+            if cost2 <= cost and self._supported(errors2, floor):
                 R, t, cost, source, errors_px = R2, t2, cost2, f"{source}+refined", errors2
         inliers = errors_px < self.threshold_px
         return Decision(np.asarray(R, float), np.asarray(t, float), inliers, source, cost)
