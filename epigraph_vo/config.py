@@ -626,7 +626,7 @@ class SuiteConfig:
     max_frames: int = param(0, "use only the first N frames of the sequence (0 = all)", ge=0)
     starts: int = param(1, "streams per spacing of d frames, from frames spread over the first d "
                         "(at most d); report.md gives each solver's median over them (one start is "
-                        "one draw: a drive's 1.0 s ATE varied 2-6x from start to start)", ge=1)
+                        "one draw: a drive's 1.0 s ATE varied 2-10x from start to start)", ge=1)
     match_stats_pairs: int = param(50, "match statistics: pairs sampled per frame separation (0 = all)",
                                    ge=0)
     tsne: TsneConfig = section(TsneConfig, "epigraph-vo tsne")
