@@ -5,7 +5,7 @@ from epigraph_vo.config import SimulatorConfig, SuiteConfig
 from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.simulator import make_simulator
 from epigraph_vo.apps.match_stats import consistent_matches
-from epigraph_vo.apps.report import ba_section
+from epigraph_vo.apps.report import ba_section, starts_table
 from epigraph_vo.apps.spacing import StridedFrames, rate_hz_of, sample_pairs, start_frames
 from epigraph_vo.apps.suite import SolverSpec, ablated_network, profile_ms, runtime_ms, solver_specs
 from epigraph_vo.matching.base import Matches
@@ -84,3 +84,16 @@ def test_consistency_under_the_true_E_separates_inliers_from_outliers():
     ok = consistent_matches(matches, pair.K0, pair.K1, pair.T_rel, tau=1e-4)
     assert ok[pair.inlier].mean() > 0.95  # noisy inliers stay within tau
     assert ok[~pair.inlier].mean() < 0.1  # random second points rarely fall on the epipolar line
+
+
+def test_the_starts_table_gives_each_stream_and_the_median_of_the_aligned_ones():
+    def row(label, start, ate, lost=0):
+        return {"label": label, "start": start, "n_lost": lost, "aligned": ate is not None,
+                "metrics": {"ate_rmse": ate}}
+
+    runs = [row("magsac", 0, 1.0), row("magsac", 3, 3.0, lost=2), row("magsac", 7, None, lost=4),
+            row("default", 0, 0.5), row("default", 3, 0.7), row("default", 7, 0.9)]
+    table = starts_table(runs, [0, 3, 7])
+    assert "| solver | from 0 | from 3 | from 7 | median |" in table
+    assert "| magsac | 1.000 | 3.000 (2) | not aligned | 2.000 (2 of 3) |" in table
+    assert "| default | 0.500 | 0.700 | 0.900 | 0.700 (3 of 3) |" in table
