@@ -224,10 +224,12 @@ class OdometryConfig:
     min_matches: int = param(30, "fewer matches than this means tracking is lost for the frame", ge=5)
     min_inliers: int = param(20, "fewer solver inliers than this means tracking is lost", ge=5)
     max_rotation_dps: float = param(45.0, "a pair that rotates faster than this (deg/s over the "
-                                    "time between its frames) is not believed: it is retried on "
+                                    "time between its frames, and over the time since the last "
+                                    "frame for the turn its pose implies from there) is not believed: it is retried on "
                                     "the previous frame, else lost (a car's sharpest turns are "
                                     "30-35 deg/s; raise it for a hand-held or flying camera)", gt=0.0)
-    max_lateral_accel_mps2: float = param(10.0, "a pair that turns faster (rad/s) than this "
+    max_lateral_accel_mps2: float = param(10.0, "a pair that turns faster (rad/s; since its "
+                                          "keyframe, and since the last frame) than this "
                                           "over the scale policy's speed (m/s) is not believed: a "
                                           "car's tyres hold 8-10 m/s^2, 19 deg/s at 30 m/s. "
                                           "Retried on the previous frame, else lost; raise it for "

@@ -374,6 +374,27 @@ def test_a_pair_that_turns_faster_than_max_rotation_dps_is_not_believed():
     assert "faster than odometry.max_rotation_dps=20" in est.message
 
 
+def test_a_pose_that_implies_too_fast_a_turn_since_the_last_frame_is_not_believed():
+    """Frames 43, 45 and 47 of the sharp rendered turn (6.5 deg between each two), all tracked
+    on keyframe 43. Stamped 0, 0.2 and 0.4 s the turn is 33 deg/s throughout and every pose is
+    believed. Stamped 0, 0.35 and 0.45 s the pose of the last frame against the keyframe is still
+    slow enough (13 deg in 0.45 s), but it turns 6.5 deg in the 0.1 s since the frame before:
+    65 deg/s, which no car does, and the solver's pose is refused for it."""
+    from epigraph_vo.data.render import StreetSequence
+
+    seq = StreetSequence(48, seed=3, route="turns_highway")
+    cfg = classical(kf_min_parallax_px=1e6, kf_min_inlier_ratio=0.0, kf_max_gap=100)
+    for stamps, refused in (((0.0, 0.2, 0.4), False), ((0.0, 0.35, 0.45), True)):
+        vo = VisualOdometry(cfg)
+        frames = [Frame(stamp, seq[i].image, seq[i].K) for stamp, i in zip(stamps, (43, 45, 47))]
+        first, second, third = (vo.process(f) for f in frames)
+        assert not second.lost and second.keyframe_id == first.keyframe_id, second.message
+        said = "since the last frame is faster than odometry.max_rotation_dps=45" in third.message
+        assert said == refused, third.message
+        if not refused:
+            assert not third.lost and third.keyframe_id == first.keyframe_id
+
+
 def test_a_turn_too_sharp_for_the_speed_is_not_believed():
     """The same 33 deg/s turn: at 5 m/s it takes 2.9 m/s^2 and is tracked; at 30 m/s it would
     take 17 m/s^2, beyond the default ``max_lateral_accel_mps2`` (10), so it is not believed."""

@@ -18,7 +18,9 @@ gates instead (``odometry.guided_from_prediction``, :mod:`epigraph_vo.odometry.m
 with a matcher that has no guided search, on its plain matches).
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
-``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed, a
+``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed,
+since the keyframe or, where the keyframe is older, since the last frame (a pose against an old
+keyframe can pass over the longer time and still imply a turn from the last frame no car makes), a
 step off the arc of its turn by more than ``odometry.max_arc_deviation_deg``, a step backwards at
 more than ``odometry.max_reverse_mps``, a bad image, an internal error) never raises: the pose is
 a constant-velocity prediction, the covariance is made large and the estimate is flagged
@@ -291,7 +293,7 @@ class VisualOdometry:
             estimate = self.solver.solve_pair(matches, kf.K, K, kf.image, image)
             timing.update(estimate.timing_ms)
             try:
-                believed = self._believe(estimate, matches, dt)
+                believed = self._believe(estimate, matches, kf, stamp)
             except TrackingLost as refusal:
                 why = refusal
         if why is not None:
@@ -299,7 +301,7 @@ class VisualOdometry:
                 raise TrackingLost(str(why), matches) from None
             estimate = pose_from_prediction(matches, kf.K, K, prediction, self.config.solver.threshold_px)
             try:
-                believed = self._believe(estimate, matches, dt)
+                believed = self._believe(estimate, matches, kf, stamp)
             except TrackingLost as again:
                 raise TrackingLost(f"{why}; the predicted motion refined: {again}") from None
             note = f", the predicted motion refined on them ({why})"
@@ -333,9 +335,11 @@ class VisualOdometry:
                                 n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing, message=note,
                                 keyframe_id=kf.frame_id, T_kf_cam=T_rel, kf_covariance=rel_cov)
 
-    def _believe(self, estimate, matches, dt: float) -> tuple[int, np.ndarray | slice, float]:
-        """``(inliers, their mask, median inlier flow px)`` of a pose a car can have made over
-        ``dt`` s; raises :class:`TrackingLost` with the gate that refuses it."""
+    def _believe(self, estimate, matches, kf: Keyframe, stamp: float) -> tuple[int, np.ndarray | slice, float]:
+        """``(inliers, their mask, median inlier flow px)`` of a pose (this camera at ``stamp``
+        against ``kf``) a car can have made since ``kf`` and since the last frame; raises
+        :class:`TrackingLost` with the gate that refuses it."""
+        dt = max(stamp - kf.stamp, 0.0)
         odo = self.config.odometry
         n_inliers = int(np.count_nonzero(estimate.inliers))
         if not estimate.ok:
@@ -345,13 +349,10 @@ class VisualOdometry:
         if not (np.all(np.isfinite(estimate.R)) and np.all(np.isfinite(estimate.t))):
             raise TrackingLost("solver returned a non-finite pose")
         turned = float(rotation_angle_deg(estimate.R))
-        if turned > odo.max_rotation_dps * dt:
-            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s is faster than "
-                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
-        speed = self.scale.speed  # before this pair's measurement
-        if speed > 0 and turned > np.degrees(odo.max_lateral_accel_mps2 / speed) * dt:
-            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s at {speed:.1f} m/s is a sharper turn than "
-                               f"odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
+        self._hold_turn_rate(turned, dt, "")
+        since_last = self._turn_since_last(estimate.R, kf, stamp)
+        if since_last is not None:  # the keyframe is older: the step from the last frame too
+            self._hold_turn_rate(*since_last, " since the last frame")
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
         if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
@@ -360,10 +361,33 @@ class VisualOdometry:
                 raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
                                    f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
                                    f"of the arc")
+            speed = self.scale.speed  # before this pair's measurement
             if _reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
                 raise TrackingLost(f"moved backwards at {speed:.1f} m/s, faster than "
                                    f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses")
         return n_inliers, inl, parallax
+
+    def _hold_turn_rate(self, turned: float, dt: float, since: str) -> None:
+        """Raise :class:`TrackingLost` where ``turned`` deg in ``dt`` s is faster than
+        ``odometry.max_rotation_dps``, or sharper than ``odometry.max_lateral_accel_mps2`` allows
+        at the speed."""
+        odo = self.config.odometry
+        if turned > odo.max_rotation_dps * dt:
+            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s{since} is faster than "
+                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
+        speed = self.scale.speed  # before this pair's measurement
+        if speed > 0 and turned > np.degrees(odo.max_lateral_accel_mps2 / speed) * dt:
+            raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s{since} at {speed:.1f} m/s is a sharper turn "
+                               f"than odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
+
+    def _turn_since_last(self, R: np.ndarray, kf: Keyframe, stamp: float) -> tuple[float, float] | None:
+        """``(deg, s)``: the rotation from the last frame's camera to this one, which a pose
+        ``X_cam = R X_kf + t`` against ``kf`` implies, and the time between them; None where the
+        last frame is the keyframe itself (or none came after it)."""
+        if self._last_stamp is None or self._last_stamp <= kf.stamp or stamp <= self._last_stamp:
+            return None
+        R_kf_last = (invert(kf.T_odom_cam) @ self._last_T)[:3, :3]
+        return float(rotation_angle_deg(R_kf_last.T @ np.asarray(R).T)), stamp - self._last_stamp
 
     def _lost(self, stamp: float, why: str, usable: tuple[np.ndarray, np.ndarray] | None = None) -> OdometryEstimate:
         """Constant-velocity prediction, a large covariance, and a keyframe re-initialization:
