@@ -225,7 +225,8 @@ class OdometryConfig:
     min_inliers: int = param(20, "fewer solver inliers than this means tracking is lost", ge=5)
     max_rotation_dps: float = param(45.0, "a pair that rotates faster than this (deg/s over the "
                                     "time between its frames, and over the time since the last "
-                                    "frame for the turn its pose implies from there) is not believed: it is retried on "
+                                    "frame for the turn its pose implies from there) is not "
+                                    "believed: it is retried on "
                                     "the previous frame, else lost (a car's sharpest turns are "
                                     "30-35 deg/s; raise it for a hand-held or flying camera)", gt=0.0)
     max_lateral_accel_mps2: float = param(10.0, "a pair that turns faster (rad/s; since its "
