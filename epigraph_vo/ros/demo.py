@@ -42,7 +42,14 @@ def record_while_playing(bag: Path, rate: float, n_images: int, topic: str = "od
     recorder.create_subscription(Odometry, topic, received.append, 1000)
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
-    spin = threading.Thread(target=executor.spin, daemon=True)
+    playing = threading.Event()
+    playing.set()
+
+    def spin_while_playing() -> None:
+        while playing.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+
+    spin = threading.Thread(target=spin_while_playing, daemon=True)
     spin.start()
     try:
         player.play()
@@ -52,6 +59,12 @@ def record_while_playing(bag: Path, rate: float, n_images: int, topic: str = "od
                 last_count, last_change = len(received), time.monotonic()
             time.sleep(0.1)
     finally:
+        # the spin thread ends before any node is destroyed: rclpy's Executor.shutdown does not
+        # wait for a spin in another thread, which would then finalize the recorder's node (and
+        # the DDS participant under it) itself, mid-wait. That teardown once spun for ever in
+        # Fast DDS (eProsima/Fast-DDS#6513) and hung the suite.
+        playing.clear()
+        spin.join()
         executor.shutdown()
         player.destroy_node()
         recorder.destroy_node()
