@@ -250,6 +250,14 @@ class OdometryConfig:
                                    "and a wrong pose of far inliers at speed can flip its "
                                    "translation. Retried as the other gates; raise it for a "
                                    "hand-held or flying camera, or one that looks backwards", gt=0.0)
+    runners_up: bool = param(True, "where the keyframe, the previous frame and the guided "
+                             "matches all fail and a pose was refused as motion (a turn, a step "
+                             "off the arc, reversing), try the runners-up of the solver's pose on "
+                             "the plain matches, best first, before the predicted motion; not the "
+                             "guided matches', which serve the prediction. They are the network's "
+                             "other consensus candidates: leaving a turn its winner's translation "
+                             "can flip, a pose of far inliers, while its second hypothesis has the "
+                             "motion. The classical solvers have none")
     guided_retry: bool = param(True, "where a frame is lost on the keyframe and on the previous "
                                "frame, match it once more against the nearer of the two among "
                                "the candidates near the epipolar lines of the motion constant "

@@ -199,6 +199,34 @@ def test_the_consensus_keeps_the_classical_floor_and_follows_trusted_weights_onl
     assert stage(prior=0.1, min_support=0.0).decide(matches, K, K, classical, [], None, {}).source.startswith("poselib")
 
 
+def test_the_candidates_the_floor_outvotes_follow_the_winner_as_runners_up_by_cost():
+    """The gated decision above keeps PoseLib's wrong motion; the true motion that the run on
+    the trusted matches proposed follows it as a runner-up (for the odometry's gates, where they
+    refuse the winner as motion), with its own inliers, and every other candidate too, in the
+    order of the stage's weighted cost."""
+    from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
+    from epigraph_vo.geometry import mean_focal, normalize_points
+    from epigraph_vo.geometry.refine import geman_mcclure
+    from epigraph_vo.solvers.consensus import ConsensusStage, sampson_px
+
+    matches, K, R, t = _two_motions(np.random.default_rng(4))
+    weights = np.concatenate([np.full(80, 0.9), np.full(160, 0.05)])
+    stage = ConsensusStage("both", 1.0, 0.999, 10000, prior=0.1, kernel_px=0.5, min_iterations=100,
+                           min_support=1.0)
+    classical = stage.classical(matches, K, K)
+    decision = stage.decide(matches, K, K, classical, [], weights, {})
+    assert not decision.source.startswith("guided")
+    assert sorted(c.source for c, _ in decision.runners_up) == sorted({"poselib", "magsac", "guided"}
+                                                                      - {decision.source.split("+")[0]})
+    guided, inliers = next((c, inl) for c, inl in decision.runners_up if c.source == "guided")
+    assert max(float(dre_deg(R, guided.R)), float(dte_deg(t, guided.t))) < 1.0
+    assert inliers.shape == (len(matches),) and inliers[:80].mean() > 0.9 and inliers[80:].mean() < 0.1
+    x1, x2, focal = normalize_points(matches.kpts0, K), normalize_points(matches.kpts1, K), mean_focal(K, K)
+    w = 0.1 + 0.9 * weights
+    costs = [geman_mcclure(sampson_px(c.R, c.t, x1, x2, focal), w, 0.25) for c, _ in decision.runners_up]
+    assert costs == sorted(costs)
+
+
 def test_plus_magsac_is_not_a_head_and_consensus_suffixes_resolve(tmp_path):
     with pytest.raises(NetworkSolverError, match="'\\+magsac' is not a head"):
         resolve_model("gcn3gat/nullspace+magsac")

@@ -395,6 +395,32 @@ def test_a_pose_that_implies_too_fast_a_turn_since_the_last_frame_is_not_believe
             assert not third.lost and third.keyframe_id == first.keyframe_id
 
 
+def test_where_the_gates_refuse_the_consensus_winner_a_runner_up_tracks_the_turn():
+    """A tuning drive 1 s apart as the car leaves a turn (seed 57, frames 82-132 every 10th: the
+    last pair turns 7.8 deg after three of 21-31 deg). The network's consensus winner has the
+    rotation but its translation flipped: half its inliers lie behind the cameras, a pose of far
+    points, and at 4.7 m/s the reverse gate refuses it. The solver's pose on the matches guided
+    by the predicted motion is refused too (54 deg off the arc). Then the first pose's runner-up,
+    the graph's second hypothesis E1, is believed and has the turn. Without the runners-up the
+    odometry went on to the predicted motion, refined on the guided matches: 27.8 deg, a gross
+    step."""
+    from epigraph_vo.data.render import StreetSequence
+    from epigraph_vo.geometry import invert, rotation_angle_deg
+
+    seq = StreetSequence(320, seed=57, route="turns_highway", exposure_jitter=0.05, noise=1.0)
+    frames = [Frame(i / 10, seq[i].image, seq[i].K) for i in range(82, 133, 10)]
+    true_turn = float(rotation_angle_deg((invert(seq.poses[122]) @ seq.poses[132])[:3, :3]))
+    turns, messages = {}, {}
+    for runners_up in (True, False):
+        vo = VisualOdometry(config.load(None, {"odometry": {"runners_up": runners_up}}))
+        *_, last = (vo.process(f) for f in frames)
+        assert not last.lost, last.message
+        turns[runners_up], messages[runners_up] = float(rotation_angle_deg(last.T_kf_cam[:3, :3])), last.message
+    assert "the solver's runner-up E1 on the first matches" in messages[True] and "moved backwards at" in messages[True], messages[True]
+    assert "the predicted motion refined" in messages[False], messages[False]
+    assert abs(turns[True] - true_turn) < 1.0 and abs(turns[False] - true_turn) > 10.0, (true_turn, turns)
+
+
 def test_a_turn_too_sharp_for_the_speed_is_not_believed():
     """The same 33 deg/s turn: at 5 m/s it takes 2.9 m/s^2 and is tracked; at 30 m/s it would
     take 17 m/s^2, beyond the default ``max_lateral_accel_mps2`` (10), so it is not believed."""
@@ -510,7 +536,7 @@ def test_a_highway_frame_the_plain_match_loses_is_tracked_along_the_predicted_mo
     ``min_inliers``. Matched again along the epipolar lines of the motion constant velocity
     predicts, it is tracked, in the true direction; without ``guided_retry`` it is lost."""
     from epigraph_vo.data.render import StreetSequence
-    from epigraph_vo.geometry import invert
+    from epigraph_vo.geometry import invert, rotation_angle_deg
 
     seq = StreetSequence(300, seed=3, route="turns_highway")
     frames = [seq[i] for i in (190, 200, 210)]
@@ -539,7 +565,7 @@ def test_a_highway_frame_whose_pose_no_car_makes_is_tracked_from_the_predicted_m
     for XFeat on its plain matches), the frame is tracked, forwards, within 3 (SIFT) and 5
     (XFeat) deg of the true direction; without it the frame is lost."""
     from epigraph_vo.data.render import StreetSequence
-    from epigraph_vo.geometry import invert
+    from epigraph_vo.geometry import invert, rotation_angle_deg
 
     seq = StreetSequence(300, seed=3, route="turns_highway")
     frames = [seq[i] for i in (170, 180, 190)]

@@ -13,9 +13,12 @@ long step at speed) is retried against the previous frame, the closest view ther
 succeeds the frame becomes a keyframe, and the message says so. Where that fails too, the frame
 is matched once more along the epipolar lines of the motion constant velocity predicts
 (``odometry.guided_retry``), and the pair goes through the same solver and gates; where the
-solver's pose is refused there, the predicted motion refined on those matches goes through the
-gates instead (``odometry.guided_from_prediction``, :mod:`epigraph_vo.odometry.motion_model`;
-with a matcher that has no guided search, on its plain matches).
+solver's pose is refused there, and a pose was refused as a motion no car makes, the solver's
+runners-up go through the gates, those of the plain matches first (``odometry.runners_up``:
+the network's other consensus candidates); where none is believed, the predicted motion refined
+on the guided matches goes through them (``odometry.guided_from_prediction``,
+:mod:`epigraph_vo.odometry.motion_model`; with a matcher that has no guided search, on its plain
+matches).
 
 Tracking loss (too few matches or inliers, a failed solve, NaN, a rotation faster than
 ``odometry.max_rotation_dps`` or than ``odometry.max_lateral_accel_mps2`` allows at the speed,
@@ -73,11 +76,15 @@ PREFETCHED = 2  # prefetched frames kept: the one about to be processed and the 
 
 class TrackingLost(Exception):
     """Internal: why a frame could not be tracked (turned into a lost estimate, never raised out);
-    ``matches``: the pair's, where the solver's pose on them was refused (None: not solved)."""
+    ``matches``: the pair's, where the solver's pose on them was refused (None: not solved);
+    ``motion``: a pose was refused as a motion a car does not make (a turn, a step off its arc,
+    reversing at speed), not for want of inliers; ``estimate``: the refused pose (its
+    ``runners_up`` are the solver's next poses on ``matches``)."""
 
-    def __init__(self, why: str, matches=None):
+    def __init__(self, why: str, matches=None, motion: bool = False, estimate=None):
         super().__init__(why)
-        self.matches = matches
+        self.matches, self.motion, self.estimate = matches, motion, estimate
+        self.runners_up_tried = False
 
 
 class VisualOdometry:
@@ -253,11 +260,20 @@ class VisualOdometry:
             if matches is not None:
                 try:
                     est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
-                                              matches=matches, prediction=refine, refused=again_refused)
+                                              matches=matches, prediction=refine, refused=again_refused,
+                                              last_resort=True, earlier=refused)
                     est.message = f"{how}, on frame {reference.frame_id}{est.message} ({'; '.join(failures)})"
                     return est
                 except TrackingLost as again:
                     failures.append(f"{failed}: {again}")
+        if odo.runners_up and refused.motion and refused.estimate is not None and not refused.runners_up_tried:
+            try:  # no guided retry reached the runners-up: they are the last resort
+                est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
+                                          matches=refused.matches, refused=refused, last_resort=True)
+                est.message = f"on frame {reference.frame_id}{est.message} ({'; '.join(failures)})"
+                return est
+            except TrackingLost:
+                pass
         raise TrackingLost("; ".join(failures))
 
     def _predicted_motion(self, ref: Keyframe, stamp: float) -> np.ndarray | None:
@@ -270,13 +286,18 @@ class VisualOdometry:
 
     def _track_against(self, kf: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray,
                        retry: bool = False, matches=None, prediction: np.ndarray | None = None,
-                       refused: TrackingLost | None = None) -> OdometryEstimate:
+                       refused: TrackingLost | None = None, last_resort: bool = False,
+                       earlier: TrackingLost | None = None) -> OdometryEstimate:
         """Steps 1-5 against reference ``kf``; ``retry``: ``kf`` is the previous frame, not a
         keyframe, and this frame becomes one (the mapper restarts there); ``matches``: the pair's,
         where they were found otherwise (guided) than by the matcher's plain search, or already
         (``refused``: why the solver's pose on them was not believed; the solver does not run
         again); ``prediction``: the predicted motion (this camera in ``kf``'s), refined on the
-        matches where the solver's pose is not believed (``odometry.guided_from_prediction``)."""
+        matches where the solver's pose is not believed (``odometry.guided_from_prediction``);
+        ``last_resort``: no other reference or match set follows, so where the solver's pose is
+        refused as motion, the runners-up of the pose on the plain matches against the same
+        ``kf`` (``earlier``'s, or ``refused``'s) are tried first (``odometry.runners_up``); not
+        those of guided matches, which were chosen along the prediction."""
         odo = self.config.odometry
         timing: dict[str, float] = {}
 
@@ -295,10 +316,20 @@ class VisualOdometry:
             try:
                 believed = self._believe(estimate, matches, kf, stamp)
             except TrackingLost as refusal:
-                why = refusal
+                refusal.matches, refusal.estimate, why = matches, estimate, refusal
+        if why is not None and last_resort and odo.runners_up:
+            # the plain matches' (earlier's, or the refused pose's passed in), not the guided ones':
+            # those were chosen along the predicted motion, which its own refinement then serves
+            found = self._believed_runner_up([r for r in (earlier, refused) if r is not None], kf, stamp)
+            if found is not None:
+                estimate, believed, matches, refusal = found
+                n_first = int(np.count_nonzero(refusal.estimate.inliers))
+                note = (f", the solver's runner-up {estimate.message.removeprefix('consensus: ')} on the "
+                        f"first matches ({believed[0]} inliers; its pose, {n_first} inliers: {refusal})")
+                why = None
         if why is not None:
             if prediction is None:
-                raise TrackingLost(str(why), matches) from None
+                raise TrackingLost(str(why), matches, why.motion, why.estimate) from None
             estimate = pose_from_prediction(matches, kf.K, K, prediction, self.config.solver.threshold_px)
             try:
                 believed = self._believe(estimate, matches, kf, stamp)
@@ -335,6 +366,21 @@ class VisualOdometry:
                                 n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing, message=note,
                                 keyframe_id=kf.frame_id, T_kf_cam=T_rel, kf_covariance=rel_cov)
 
+    def _believed_runner_up(self, refusals: list, kf: Keyframe, stamp: float):
+        """``(runner-up, _believe's answer, its matches, the refusal)``: the first runner-up
+        (``estimate.runners_up``, best first) of the poses refused as motion, in the order of
+        ``refusals``, that the gates believe; None where none is."""
+        for refusal in refusals:
+            if not refusal.motion or refusal.estimate is None or refusal.runners_up_tried:
+                continue
+            refusal.runners_up_tried = True
+            for runner_up in refusal.estimate.runners_up:
+                try:
+                    return runner_up, self._believe(runner_up, refusal.matches, kf, stamp), refusal.matches, refusal
+                except TrackingLost:
+                    continue
+        return None
+
     def _believe(self, estimate, matches, kf: Keyframe, stamp: float) -> tuple[int, np.ndarray | slice, float]:
         """``(inliers, their mask, median inlier flow px)`` of a pose (this camera at ``stamp``
         against ``kf``) a car can have made since ``kf`` and since the last frame; raises
@@ -360,11 +406,12 @@ class VisualOdometry:
             if off_axis > odo.max_arc_deviation_deg + turned / 2:
                 raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
                                    f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
-                                   f"of the arc")
+                                   f"of the arc", motion=True)
             speed = self.scale.speed  # before this pair's measurement
             if _reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
                 raise TrackingLost(f"moved backwards at {speed:.1f} m/s, faster than "
-                                   f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses")
+                                   f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses",
+                                   motion=True)
         return n_inliers, inl, parallax
 
     def _hold_turn_rate(self, turned: float, dt: float, since: str) -> None:
@@ -374,11 +421,12 @@ class VisualOdometry:
         odo = self.config.odometry
         if turned > odo.max_rotation_dps * dt:
             raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s{since} is faster than "
-                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}")
+                               f"odometry.max_rotation_dps={odo.max_rotation_dps:g}", motion=True)
         speed = self.scale.speed  # before this pair's measurement
         if speed > 0 and turned > np.degrees(odo.max_lateral_accel_mps2 / speed) * dt:
             raise TrackingLost(f"{turned:.1f} deg in {dt:.2f} s{since} at {speed:.1f} m/s is a sharper turn "
-                               f"than odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows")
+                               f"than odometry.max_lateral_accel_mps2={odo.max_lateral_accel_mps2:g} allows",
+                               motion=True)
 
     def _turn_since_last(self, R: np.ndarray, kf: Keyframe, stamp: float) -> tuple[float, float] | None:
         """``(deg, s)``: the rotation from the last frame's camera to this one, which a pose

@@ -23,6 +23,8 @@ class PoseEstimate:
     n_nodes: nodes in the epipolar graph (0 for classical solvers).
     timing_ms: milliseconds per stage, e.g. ``{"graph": 3.1, "network": 2.0}``.
     ok: False when the estimate is unusable (too few matches, degenerate, NaN).
+    runners_up: the solver's next poses, best first, for a caller whose own checks refuse this
+    one (the odometry's motion gates); the network's consensus candidates, empty for the others.
     """
 
     R: np.ndarray
@@ -33,6 +35,7 @@ class PoseEstimate:
     timing_ms: dict = field(default_factory=dict)
     ok: bool = True
     message: str = ""
+    runners_up: tuple = ()
 
     @property
     def T_rel(self) -> np.ndarray:

@@ -23,7 +23,13 @@ skips the stage and the network's head answers alone). For one pair
    weighs every match alike and the network only proposes); the lowest cost wins;
 5. the winner is refined on all matches under that same weighted cost
    (:func:`epigraph_vo.geometry.refine.refine_relative_pose`), and the refined pose stands where
-   it costs no more.
+   it costs no more;
+6. the other candidates follow it, in the order of that cost, as the runners-up
+   (``Decision.runners_up``), supported or not. Where the odometry's motion gates refuse the
+   winner (a translation flipped at speed, a turn no car makes) and no other reference or
+   guided rematch is believed, it takes the first runner-up they believe before it falls back
+   on its motion model (``odometry.runners_up``). The support floor keeps the network from
+   overruling a larger consensus; once that consensus is refused as motion, it is no floor.
 
 (A truncated-quadratic MSAC score at the inlier threshold and PoseLib's Cauchy refinement on all
 matches were tried first: on a rendered tuning drive that was never trained on, they picked and
@@ -65,13 +71,15 @@ class Candidate(NamedTuple):
 
 class Decision(NamedTuple):
     """The stage's answer: the pose, its inliers ``[N]`` (Sampson error below the threshold),
-    which candidate won (``source``, ``+refined`` where the refinement stood), and its cost."""
+    which candidate won (``source``, ``+refined`` where the refinement stood), and its cost;
+    ``runners_up``: the other candidates as ``(candidate, inliers)``, lowest cost first (step 6)."""
 
     R: np.ndarray
     t: np.ndarray
     inliers: np.ndarray
     source: str
     cost: float
+    runners_up: tuple = ()
 
 
 def sampson_px(R, t, x1: np.ndarray, x2: np.ndarray, focal: float) -> np.ndarray:
@@ -128,14 +136,16 @@ class ConsensusStage:
         pool = [c for c in pool if np.isfinite(c.R).all() and np.isfinite(c.t).all()]
         errors = {id(c): sampson_px(c.R, c.t, x1, x2, focal) for c in pool}
         floor = self._floor_support(pool, errors, set(classical))
-        scored = [(geman_mcclure(errors[id(c)], w, self.kernel_px ** 2), c) for c in pool
-                  if self._supported(errors[id(c)], floor)]
+        ranked = sorted(((geman_mcclure(errors[id(c)], w, self.kernel_px ** 2), i, c)
+                         for i, c in enumerate(pool)), key=lambda sc: sc[:2])
+        scored = [(cost, c) for cost, _, c in ranked if self._supported(errors[id(c)], floor)]
         if not scored:
             return None
-        cost, best = min(scored, key=lambda sc: sc[0])
+        cost, best = scored[0]
         decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, floor)
+        runners_up = tuple((c, errors[id(c)] < self.threshold_px) for _, _, c in ranked if c is not best)
         timing["select"] = ms_since(tic)
-        return decision
+        return decision._replace(runners_up=runners_up)
 
     def _floor_support(self, pool, errors: dict, classical: set) -> int:
         """The most matches a classical candidate explains (Sampson error below the threshold)."""

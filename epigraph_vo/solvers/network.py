@@ -235,9 +235,12 @@ class NetworkSolver(RelativePoseSolver):
         decision = self.stage.decide(matches, K0, K1, classical, candidates, weights, timing)
         if decision is None:
             return PoseEstimate.failure(len(matches), "network: no finite candidate pose", timing)
+        runners_up = tuple(PoseEstimate(R=np.asarray(c.R, float), t=np.asarray(c.t, float), inliers=inliers,
+                                        scale=pose.scale, n_nodes=graph.n_nodes, message=f"consensus: {c.source}")
+                           for c, inliers in decision.runners_up)
         return PoseEstimate(R=decision.R, t=decision.t, inliers=decision.inliers,
                             scale=pose.scale, n_nodes=graph.n_nodes, timing_ms=timing,
-                            message=f"consensus: {decision.source}")
+                            message=f"consensus: {decision.source}", runners_up=runners_up)
 
     def inlier_weights(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> np.ndarray:
         """``[N]`` the nullspace head's inlier weights in [0, 1] of every match (0 where the
