@@ -9,6 +9,7 @@ import time
 import pytest
 
 from scripts import BENCHMARKS
+from terminal import sigint_at_default
 
 SCRIPTS = sorted(p for p in BENCHMARKS.glob("*.py") if p.name != "interruptible.py")
 
@@ -43,7 +44,7 @@ def test_sigint_gives_one_line_and_exit_130(tmp_path):
         "from interruptible import run\n"
         "run(main)\n")
     p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                         env={**os.environ, "PYTHONUNBUFFERED": "1"}, preexec_fn=sigint_at_default)
     assert p.stdout.readline().strip() == "ready"
     time.sleep(0.2)
     p.send_signal(signal.SIGINT)

@@ -15,6 +15,7 @@ import pytest
 from epigraph_vo import cli
 from epigraph_vo.data.bag import BagSequence
 from epigraph_vo.data.kitti import format_calib, format_times
+from terminal import sigint_at_default
 
 SAMPLE_BAG = Path(__file__).resolve().parents[1] / "bags" / "sample_street"
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "trajectory"
@@ -91,7 +92,8 @@ def test_a_signal_during_kitti2bag_leaves_nothing(tmp_path, sig, code):
     out = tmp_path / "out"
     out.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "epigraph_vo.cli", "kitti2bag", "--sequence", str(seq),
-                             "--out", str(out / "bag")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--out", str(out / "bag")], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_at_default)
     try:
         deadline = time.monotonic() + 60
         while not list(out.glob(".bag.*.partial")) and time.monotonic() < deadline and proc.poll() is None:

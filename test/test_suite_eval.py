@@ -8,6 +8,7 @@ import pytest
 from epigraph_vo.cli import main
 from epigraph_vo.config import ConfigError, SimulatorConfig, load_suite
 from epigraph_vo.data.simulator import make_simulator
+from terminal import sigint_at_default
 
 PNG = b"\x89PNG\r\n\x1a\n"
 FAST = ["--set", "pipeline.matcher.sift_features=800", "ba_profile=false", "match_stats_pairs=4",
@@ -239,7 +240,7 @@ def test_ctrl_c_leaves_no_results_folder(sequence, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "epigraph_vo.cli", "eval-sequence", "--sequence", str(sequence),
            "--spacing", "0.1,0.2", "--models", "none", "--out", str(out), *FAST]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=sigint_at_default)
     deadline = time.monotonic() + 60
     while not list(out.glob(".*.partial/*/runs")) and time.monotonic() < deadline:
         time.sleep(0.05)  # wait until the first pipeline run is being written
