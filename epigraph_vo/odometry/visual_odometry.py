@@ -325,7 +325,8 @@ class VisualOdometry:
                 estimate, believed, matches, refusal = found
                 n_first = int(np.count_nonzero(refusal.estimate.inliers))
                 note = (f", the solver's runner-up {estimate.message.removeprefix('consensus: ')} on the "
-                        f"first matches ({believed[0]} inliers; its pose, {n_first} inliers: {refusal})")
+                        f"first matches ({believed[0]} inliers; its pose, {n_first} inliers: {refusal}"
+                        + (f"; the pose on these matches: {why})" if why is not refusal else ")"))
                 why = None
         if why is not None:
             if prediction is None:
