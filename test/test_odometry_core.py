@@ -416,6 +416,7 @@ def test_where_the_gates_refuse_the_consensus_winner_a_runner_up_tracks_the_turn
         *_, last = (vo.process(f) for f in frames)
         assert not last.lost, last.message
         turns[runners_up], messages[runners_up] = float(rotation_angle_deg(last.T_kf_cam[:3, :3])), last.message
+        assert last.tracked_by == ("runner-up" if runners_up else "predicted motion")
     assert "the solver's runner-up E1 on the first matches" in messages[True] and "moved backwards at" in messages[True], messages[True]
     assert "the predicted motion refined" in messages[False], messages[False]
     assert abs(turns[True] - true_turn) < 1.0 and abs(turns[False] - true_turn) > 10.0, (true_turn, turns)

@@ -46,6 +46,9 @@ def test_report_has_every_solver_at_every_spacing(suite_run):
     for (label, spacing), row in rows.items():
         assert row["n_frames"] == (12 if spacing == 0.1 else 6)  # every d-th frame
         assert row["n_lost"] == 0
+        # every frame but the first is the solver's pose against its keyframe or the previous frame
+        assert row["tracked_by"]["first frame"] == 1 and sum(row["tracked_by"].values()) == row["n_frames"]
+        assert row["tracked_by"]["keyframe"] + row["tracked_by"]["previous frame"] == row["n_frames"] - 1
         assert set(row["metrics"]) >= {"ate_rmse", "ape_t_mean", "dte_mean", "dre_mean",
                                        "kitti_t_rel", "kitti_r_rel", "scale_ratio"}
         assert row["metrics"]["kitti_t_rel"] is None  # 11 m is shorter than KITTI's 100 m segments
@@ -67,8 +70,10 @@ def test_ablation_says_why_it_is_skipped_and_ba_is_profiled(suite_run):
     md = (suite_run / "report.md").read_text()
     for heading in ("## Accuracy per solver and spacing", "### 0.1 s (1 frame apart)",
                     "### 0.2 s (2 frames apart)", "## Runtime per frame", "## k-NN variant ablation",
-                    "## Local bundle adjustment profile", "## Matcher statistics"):
+                    "## Local bundle adjustment profile", "## Matcher statistics",
+                    "## Tracking chain per solver and spacing"):
         assert heading in md
+    assert "| solver | first frame | keyframe |" in md and "| ransac | 1 | 5 |" in md  # 0.2 s: 6 frames
     accuracy, runtime = md.split("## Runtime per frame")[0], md.split("## Runtime per frame")[1]
     assert accuracy.count("| ransac |") == 2 and accuracy.count("| magsac |") == 2  # one per spacing
     assert runtime.count("| ransac | 0.") == 2 and runtime.count("| magsac | 0.") == 2

@@ -5,7 +5,7 @@ from epigraph_vo.config import SimulatorConfig, SuiteConfig
 from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.simulator import make_simulator
 from epigraph_vo.apps.match_stats import consistent_matches
-from epigraph_vo.apps.report import ba_section, starts_table
+from epigraph_vo.apps.report import ba_section, starts_table, tracked_by_table
 from epigraph_vo.apps.spacing import StridedFrames, rate_hz_of, sample_pairs, start_frames
 from epigraph_vo.apps.suite import SolverSpec, ablated_network, profile_ms, runtime_ms, solver_specs
 from epigraph_vo.matching.base import Matches
@@ -97,3 +97,15 @@ def test_the_starts_table_gives_each_stream_and_the_median_of_the_aligned_ones()
     assert "| solver | from 0 | from 3 | from 7 | median |" in table
     assert "| magsac | 1.000 | 3.000 (2) | not aligned | 2.000 (2 of 3) |" in table
     assert "| default | 0.500 | 0.700 | 0.900 | 0.700 (3 of 3) |" in table
+
+
+def test_the_tracking_chain_table_sums_each_solvers_streams_and_shows_only_steps_in_use():
+    def row(label, **steps):
+        return {"label": label, "tracked_by": {"first frame": 1, "keyframe": 0, "runner-up": 0, "lost": 0, **steps}}
+
+    runs = [row("magsac", keyframe=8, lost=1), row("magsac", keyframe=9),
+            row("default", keyframe=7, **{"runner-up": 2}), row("default", keyframe=9)]
+    table = tracked_by_table(runs)
+    assert "| solver | first frame | keyframe | runner-up | lost |" in table
+    assert "| magsac | 2 | 17 | 0 | 1 |" in table and "| default | 2 | 16 | 2 | 0 |" in table
+    assert tracked_by_table([{"label": "magsac"}]) == ""  # a report written before the field

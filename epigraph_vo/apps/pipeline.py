@@ -56,6 +56,13 @@ class PipelineResult:
     extra: dict = field(default_factory=dict)
 
 
+def tracked_by_counts(estimates) -> dict[str, int]:
+    """How many frames each step of the tracking chain gave (``OdometryEstimate.tracked_by``),
+    every step named, in the chain's order."""
+    from epigraph_vo.odometry.estimate import TRACKED_BY
+    return {step: sum(e.tracked_by == step for e in estimates) for step in TRACKED_BY}
+
+
 def summarize_ms(values: Sequence[float]) -> dict:
     v = np.asarray([x for x in values if x is not None], dtype=float)
     if v.size == 0:
@@ -159,7 +166,8 @@ class OdometryPipeline:
         per_frame = {k: [e.timing_ms.get(k) for e in self.estimates] for k in stages}
         timing = {"per_frame_ms": per_frame, "summary_ms": {k: summarize_ms(v) for k, v in per_frame.items()},
                   "n_frames": len(self.estimates), "n_lost": sum(e.lost for e in self.estimates),
-                  "n_keyframes": sum(e.is_keyframe for e in self.estimates)}
+                  "n_keyframes": sum(e.is_keyframe for e in self.estimates),
+                  "tracked_by": tracked_by_counts(self.estimates)}
         if self.vo.mapper is not None:
             timing.update(self.vo.mapper.timing())
         (out / "timing.json").write_text(json.dumps(timing, indent=1))

@@ -52,6 +52,34 @@ def accuracy_section(report: dict) -> str:
     return "\n".join(out)
 
 
+def tracking_section(report: dict) -> str:
+    """Per spacing, how each solver's frames were tracked (:func:`tracked_by_table`)."""
+    out = ["## Tracking chain per solver and spacing", ""]
+    for sp in report["spacings"]:
+        table = tracked_by_table([r for r in report["runs"] if r["spacing_s"] == sp["spacing_s"]])
+        if table:
+            out += [f"### {sp['spacing_s']:g} s", "", table]
+    return "\n".join(out) if len(out) > 2 else ""
+
+
+def tracked_by_table(runs: list[dict]) -> str:
+    """Per solver, the frames each step of the tracking chain gave, over its streams (every first
+    frame) at one spacing; the steps no stream used are left out ("" where no run counted them)."""
+    totals: dict[str, dict[str, int]] = {}
+    for r in runs:
+        mine = totals.setdefault(r["label"], {})
+        for step, n in r.get("tracked_by", {}).items():
+            mine[step] = mine.get(step, 0) + n
+    steps = [s for s in dict.fromkeys(k for t in totals.values() for k in t) if any(t.get(s) for t in totals.values())]
+    if not steps:
+        return ""
+    lines = ["Frames per step of the tracking chain (the solver's pose against the keyframe, the "
+             "previous frame, on matches guided by the predicted motion, a runner-up of the "
+             "solver's, the predicted motion refined; every stream of the spacing):", ""]
+    rows = [[label] + [str(t.get(s, 0)) for s in steps] for label, t in totals.items()]
+    return "\n".join(lines) + "\n" + _table(["solver"] + steps, rows)
+
+
 def starts_table(runs: list[dict], starts: list[int]) -> str:
     """ATE of each solver from each first frame, and the median over the aligned ones."""
     lines = [f"ATE [m] of the streams from frames {', '.join(map(str, starts))} (lost frames; "
@@ -138,11 +166,13 @@ def match_stats_section(stats: dict) -> str:
 
 
 def render_markdown(report: dict) -> str:
-    """The whole report: header, accuracy, runtime, ablation, BA, matcher statistics, figures."""
+    """The whole report: header, accuracy, runtime, tracking chain, ablation, BA, matcher
+    statistics, figures."""
     head = [f"# Evaluation of {report['source']}", "",
             f"{report['n_frames']} frames at {report['rate_hz']:.2f} Hz, matcher `{report['matcher']}`, "
             f"created {report['created']}. Each run's files are under `runs/`.", "", ""]
     figures = ["## Figures", ""] + [f"![{p}]({p})" for p in report.get("plots", [])] + [""]
-    sections = [accuracy_section(report), runtime_section(report), ablation_section(report["ablation"]),
+    sections = [accuracy_section(report), runtime_section(report), tracking_section(report),
+                ablation_section(report["ablation"]),
                 ba_section(report["ba"]), match_stats_section(report["match_stats"]), "\n".join(figures)]
     return "\n".join(head) + "\n".join(sections)

@@ -304,6 +304,7 @@ class EvaluationSuite:
         return {"label": spec.label, "method": spec.method, "model": spec.model,
                 "variant": spec.variant, "spacing_s": spacing, "offset": offset, "start": start, "ba": ba,
                 "dir": name, "n_frames": len(result.poses), "n_lost": int(result.n_lost),
+                "tracked_by": result.timing.get("tracked_by", {}),
                 "aligned": evaluation is not None, "note": note,
                 "metrics": {k: metrics[k] for k in METRIC_KEYS},
                 "runtime_ms": runtime_ms(result.timing.get("per_frame_ms", {}), spec.method)}

@@ -6,6 +6,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+TRACKED_BY = ("first frame", "keyframe", "previous frame", "guided", "runner-up", "predicted motion", "lost")
+
+
 @dataclass
 class OdometryEstimate:
     """The pose of the camera in the odometry frame at one image.
@@ -25,6 +28,10 @@ class OdometryEstimate:
     frame (None where T_kf_cam is).
     refined_keyframes: keyframe id -> ``[4, 4]`` T_odom_cam of the keyframes that bundle
     adjustment moved since the previous estimate (applied before this frame was tracked).
+    tracked_by: which step of the tracking chain gave the pose, one of :data:`TRACKED_BY`: the
+    solver's pose against the keyframe, against the previous frame or on the matches guided by
+    the predicted motion, a runner-up of the solver's, the predicted motion refined; the first
+    frame of a stream, or lost.
     """
 
     stamp: float
@@ -44,3 +51,4 @@ class OdometryEstimate:
     T_kf_cam: np.ndarray | None = None
     kf_covariance: np.ndarray | None = None
     refined_keyframes: dict = field(default_factory=dict)
+    tracked_by: str = "first frame"

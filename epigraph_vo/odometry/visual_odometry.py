@@ -232,12 +232,12 @@ class VisualOdometry:
         on the plain matches)."""
         kf, previous = self.keyframes.newest, self._previous
         try:
-            return self._track_against(kf, stamp, image, K)
+            return self._track_against(kf, stamp, image, K, via="keyframe")
         except TrackingLost as why:
             failures, refused = [str(why)], why  # refused: the last try, against the reference below
         if previous is not None and previous.frame_id != kf.frame_id:
             try:
-                est = self._track_against(previous, stamp, image, K, retry=True)
+                est = self._track_against(previous, stamp, image, K, retry=True, via="previous frame")
                 est.message = f"retried on the previous frame {previous.frame_id} ({failures[0]})"
                 return est
             except TrackingLost as again:
@@ -261,7 +261,7 @@ class VisualOdometry:
                 try:
                     est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
                                               matches=matches, prediction=refine, refused=again_refused,
-                                              last_resort=True, earlier=refused)
+                                              last_resort=True, earlier=refused, via="guided")
                     est.message = f"{how}, on frame {reference.frame_id}{est.message} ({'; '.join(failures)})"
                     return est
                 except TrackingLost as again:
@@ -287,7 +287,7 @@ class VisualOdometry:
     def _track_against(self, kf: Keyframe, stamp: float, image: np.ndarray, K: np.ndarray,
                        retry: bool = False, matches=None, prediction: np.ndarray | None = None,
                        refused: TrackingLost | None = None, last_resort: bool = False,
-                       earlier: TrackingLost | None = None) -> OdometryEstimate:
+                       earlier: TrackingLost | None = None, via: str = "keyframe") -> OdometryEstimate:
         """Steps 1-5 against reference ``kf``; ``retry``: ``kf`` is the previous frame, not a
         keyframe, and this frame becomes one (the mapper restarts there); ``matches``: the pair's,
         where they were found otherwise (guided) than by the matcher's plain search, or already
@@ -297,7 +297,8 @@ class VisualOdometry:
         ``last_resort``: no other reference or match set follows, so where the solver's pose is
         refused as motion, the runners-up of the pose on the plain matches against the same
         ``kf`` (``earlier``'s, or ``refused``'s) are tried first (``odometry.runners_up``); not
-        those of guided matches, which were chosen along the prediction."""
+        those of guided matches, which were chosen along the prediction; ``via``: the estimate's
+        ``tracked_by`` where the solver's own pose is believed."""
         odo = self.config.odometry
         timing: dict[str, float] = {}
 
@@ -327,7 +328,7 @@ class VisualOdometry:
                 note = (f", the solver's runner-up {estimate.message.removeprefix('consensus: ')} on the "
                         f"first matches ({believed[0]} inliers; its pose, {n_first} inliers: {refusal}"
                         + (f"; the pose on these matches: {why})" if why is not refusal else ")"))
-                why = None
+                why, via = None, "runner-up"
         if why is not None:
             if prediction is None:
                 raise TrackingLost(str(why), matches, why.motion, why.estimate) from None
@@ -336,7 +337,7 @@ class VisualOdometry:
                 believed = self._believe(estimate, matches, kf, stamp)
             except TrackingLost as again:
                 raise TrackingLost(f"{why}; the predicted motion refined: {again}") from None
-            note = f", the predicted motion refined on them ({why})"
+            note, via = f", the predicted motion refined on them ({why})", "predicted motion"
         n_inliers, inl, parallax = believed
         if parallax >= ARC_MIN_FLOW_PX:
             self._road_pitch.add(estimate.R, estimate.t)
@@ -365,7 +366,7 @@ class VisualOdometry:
         delta_cov = self._step_covariance(np.eye(4), float(np.linalg.norm(delta[:3, 3])), n_inliers)
         return OdometryEstimate(stamp, T, cov, delta, delta_cov, is_keyframe=is_kf, n_matches=len(matches),
                                 n_inliers=n_inliers, n_nodes=estimate.n_nodes, timing_ms=timing, message=note,
-                                keyframe_id=kf.frame_id, T_kf_cam=T_rel, kf_covariance=rel_cov)
+                                keyframe_id=kf.frame_id, T_kf_cam=T_rel, kf_covariance=rel_cov, tracked_by=via)
 
     def _believed_runner_up(self, refusals: list, kf: Keyframe, stamp: float):
         """``(runner-up, _believe's answer, its matches, the refusal)``: the first runner-up
@@ -454,10 +455,10 @@ class VisualOdometry:
         cov = np.eye(6) * odo.lost_sigma ** 2
         log.debug("odometry: tracking lost at %.3f: %s", stamp, why)
         if usable is None:
-            return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why)
+            return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, message=why, tracked_by="lost")
         self._start_keyframe(stamp, *usable, T)
         return OdometryEstimate(stamp, T, cov, delta, cov.copy(), lost=True, is_keyframe=True,
-                                message=f"{why}; tracking restarts on this frame",
+                                message=f"{why}; tracking restarts on this frame", tracked_by="lost",
                                 keyframe_id=self._frame_id, T_kf_cam=np.eye(4), kf_covariance=np.zeros((6, 6)))
 
     # -- helpers -------------------------------------------------------------------------------
@@ -571,7 +572,7 @@ class VisualOdometry:
     def _flag_break(self, est: OdometryEstimate, gap: float) -> None:
         """The first frame after a gap: its pose is the last one, reported lost (motion unknown)."""
         lost = np.eye(6) * self.config.odometry.lost_sigma ** 2
-        est.lost, est.covariance, est.delta_covariance = True, lost, lost.copy()
+        est.lost, est.covariance, est.delta_covariance, est.tracked_by = True, lost, lost.copy(), "lost"
         est.message = (f"{gap:.3f} s since the last frame > odometry.max_gap_s="
                        f"{self.config.odometry.max_gap_s}: a break, tracking restarts here")
 
