@@ -136,3 +136,5 @@ def test_diagnostics_report_tracking_with_the_default_solver(run):
     assert last["solver"] == "network" and last["tracking state"] == "tracking"
     assert int(last["frames processed"]) == N_FRAMES and int(last["frames lost"]) == 0
     assert int(last["inliers in the last pair"]) > 50
+    assert last["last frame tracked by"] in ("keyframe", "previous frame")
+    assert int(last["frames tracked past the keyframe and the previous frame"]) >= int(last["frames from the motion model"])

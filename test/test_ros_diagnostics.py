@@ -93,6 +93,22 @@ def test_health_levels_from_snapshots():
     assert level == E and message.startswith("no frame processed for 2.1 s")
 
 
+def test_the_fallbacks_and_the_motion_model_are_counted_from_each_estimates_tracking_step():
+    from epigraph_vo.odometry.estimate import OdometryEstimate
+    from epigraph_vo.ros.diagnostics import FrontendStats, key_values
+
+    stats = FrontendStats()
+    before = stats.snapshot()
+    for step in ("first frame", "keyframe", "previous frame", "guided", "runner-up", "predicted motion",
+                 "predicted motion", "lost", "keyframe"):
+        stats.processed(OdometryEstimate(0.0, np.eye(4), np.eye(6), np.eye(4), lost=step == "lost",
+                                         tracked_by=step), 1.0, float("nan"))
+    values = dict(key_values(stats.snapshot(), before, "network", ba=False))
+    assert values["frames tracked past the keyframe and the previous frame"] == "4"
+    assert values["frames from the motion model"] == "2" and values["frames lost"] == "1"
+    assert values["last frame tracked by"] == "keyframe"
+
+
 def test_the_interface_parameters_hold(node):
     from rclpy.qos import ReliabilityPolicy
 

@@ -18,6 +18,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels (bytes on the wire)
+FALLBACKS = ("guided", "runner-up", "predicted motion")  # OdometryEstimate.tracked_by past both references
 
 
 @dataclass
@@ -30,6 +31,9 @@ class Snapshot:
     dropped_stamp: int = 0  # images whose stamp was not after the last (stale, duplicate)
     lost: int = 0
     lost_in_a_row: int = 0
+    by_fallback: int = 0  # poses from past the first two references: guided, a runner-up, the motion model
+    by_motion_model: int = 0  # poses that are the predicted motion refined (OdometryEstimate.tracked_by)
+    last_tracked_by: str = ""
     waiting_for_camera_info: bool = False
     last_processed: float = 0.0  # monotonic s; activation time until the first frame
     last_inliers: int = 0
@@ -65,6 +69,9 @@ class FrontendStats:
             s.processed += 1
             s.lost += int(est.lost)
             s.lost_in_a_row = s.lost_in_a_row + 1 if est.lost else 0
+            s.by_fallback += int(est.tracked_by in FALLBACKS)
+            s.by_motion_model += int(est.tracked_by == "predicted motion")
+            s.last_tracked_by = est.tracked_by
             s.last_processed = time.monotonic()
             s.last_inliers = est.n_inliers
             s.last_latency_ms, s.last_processing_ms = latency_ms, est.timing_ms.get("total", float("nan"))
@@ -119,6 +126,9 @@ def key_values(now: Snapshot, before: Snapshot, solver: str, ba: bool) -> list[t
         ("frames dropped (stamp not increasing)", str(now.dropped_stamp)),
         ("frames lost", str(now.lost)),
         ("frames lost in a row", str(now.lost_in_a_row)),
+        ("frames tracked past the keyframe and the previous frame", str(now.by_fallback)),
+        ("frames from the motion model", str(now.by_motion_model)),
+        ("last frame tracked by", now.last_tracked_by or "n/a"),
         ("tracking state", tracking_state(now)),
         ("inliers in the last pair", str(now.last_inliers)),
         ("solver", solver),
