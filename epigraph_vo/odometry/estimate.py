@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-TRACKED_BY = ("first frame", "keyframe", "previous frame", "guided", "runner-up", "predicted motion", "lost")
+FALLBACKS = ("guided", "runner-up", "predicted motion")  # the steps past the keyframe and the previous frame
+TRACKED_BY = ("first frame", "keyframe", "previous frame", *FALLBACKS, "lost")
 
 
 @dataclass

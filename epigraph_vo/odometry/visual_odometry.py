@@ -86,6 +86,11 @@ class TrackingLost(Exception):
         self.matches, self.motion, self.estimate = matches, motion, estimate
         self.runners_up_tried = False
 
+    @property
+    def runners_up_left(self) -> bool:
+        """A pose refused as motion whose runners-up have not been tried yet."""
+        return self.motion and self.estimate is not None and not self.runners_up_tried
+
 
 class VisualOdometry:
     """``process(frame) -> OdometryEstimate`` for frames with ``.stamp`` (s), ``.image``
@@ -266,7 +271,7 @@ class VisualOdometry:
                     return est
                 except TrackingLost as again:
                     failures.append(f"{failed}: {again}")
-        if odo.runners_up and refused.motion and refused.estimate is not None and not refused.runners_up_tried:
+        if odo.runners_up and refused.runners_up_left:
             try:  # no guided retry reached the runners-up: they are the last resort
                 est = self._track_against(reference, stamp, image, K, retry=reference is not kf,
                                           matches=refused.matches, refused=refused, last_resort=True)
@@ -373,7 +378,7 @@ class VisualOdometry:
         (``estimate.runners_up``, best first) of the poses refused as motion, in the order of
         ``refusals``, that the gates believe; None where none is."""
         for refusal in refusals:
-            if not refusal.motion or refusal.estimate is None or refusal.runners_up_tried:
+            if not refusal.runners_up_left:
                 continue
             refusal.runners_up_tried = True
             for runner_up in refusal.estimate.runners_up:

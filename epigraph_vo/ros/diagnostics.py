@@ -17,8 +17,9 @@ import threading
 import time
 from dataclasses import dataclass, field, replace
 
+from epigraph_vo.odometry.estimate import FALLBACKS
+
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels (bytes on the wire)
-FALLBACKS = ("guided", "runner-up", "predicted motion")  # OdometryEstimate.tracked_by past both references
 
 
 @dataclass
