@@ -101,7 +101,7 @@ def main(argv=None) -> int:
     from epigraph_vo.matching import make_matcher
 
     try:
-        cfg = config.load(args.config)
+        cfg = config.load(args.config).without_car_arc()  # a hand-held camera: no car's arc
         matcher = make_matcher(dataclasses.replace(cfg.matcher, name=args.matcher))
         solvers = select_solvers(cfg, args.models)
         samples = load_samples(args.data, matcher)

@@ -61,10 +61,16 @@ def main(argv=None) -> int:
     pairs = validation_pairs(config.load_train(args.config), args.pairs)
     names = ["magsac", "poselib", *network_models()] if args.models == "all" else \
         args.models.split(",")
-    solvers = select_solvers(config.Config(), ",".join(names))
     groups = grouped(pairs)
+    car = {g: p for g, p in groups.items() if not g.endswith("6-DoF")}
+    free = {g: p for g, p in groups.items() if g.endswith("6-DoF")}  # not a car: no car's arc
     with tqdm(total=len(pairs), desc="validation", unit="pair") as bar:
-        rows = run_benchmark(solvers, groups, progress=bar.update)
+        rows = run_benchmark(select_solvers(config.Config(), ",".join(names)), car, progress=bar.update)
+        if free:
+            rows += run_benchmark(select_solvers(config.Config().without_car_arc(), ",".join(names)), free,
+                                  progress=bar.update)
+    order = list(groups)
+    rows.sort(key=lambda r: order.index(r["group"]))  # stable: the solvers' order within a group
     print(f"`.venv/bin/python benchmarks/eval_validation.py {' '.join(argv or sys.argv[1:])}`: "
           f"{len(pairs)} validation pairs: " + ", ".join(f"{g} {len(p)}" for g, p in groups.items())
           + "\n")

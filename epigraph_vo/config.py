@@ -194,12 +194,17 @@ class SolverConfig:
     consensus_prior: float = param(0.1, "network consensus: weight each match keeps in the score "
                                    "beside the network's (1 = every match alike: the network only "
                                    "proposes)", ge=0.0, le=1.0)
-
-
     consensus_min_support: float = param(1.0, "network consensus: a pose is chosen only if it "
                                          "explains this share of the matches the best classical "
                                          "pose explains (1: never fewer; 0: the weights alone decide)",
                                          ge=0.0, le=1.0)
+    arc_min_support: float = param(0.3, "network consensus: where the chosen pose moves the camera "
+                                   "off a car's arc (odometry.max_arc_deviation_deg; 90 turns "
+                                   "this off), the cheapest candidate on the arc, the arc's own "
+                                   "one-yaw consensus among them, replaces it if it explains at "
+                                   "least this share of its inliers (repeated structure, or a "
+                                   "vehicle alongside, outvotes the true motion with a sideways "
+                                   "one)", gt=0.0, le=1.0)
 
     def problems(self) -> dict[str, str]:
         consensus = self.model.rpartition("@")[2] if "@" in self.model else self.consensus
@@ -242,7 +247,9 @@ class OdometryConfig:
                                          "slides sideways (the tuning drives' correct steps stay "
                                          "within 4 deg: 20 leaves a camera mounted 15 deg off the "
                                          "car's axis a margin). Retried on the previous frame, else "
-                                         "lost; 90 disables it (a hand-held or flying camera)",
+                                         "lost; the network's consensus looks for a pose on the arc "
+                                         "instead (solver.arc_min_support); 90 disables both (a "
+                                         "hand-held or flying camera)",
                                          gt=0.0, le=90.0)
     max_reverse_mps: float = param(3.0, "a pair whose camera moved backwards while the measured "
                                    "speed (the scale policy's filter, or the external speed) is "
@@ -398,6 +405,11 @@ class Config:
     odometry: OdometryConfig = section(OdometryConfig, "keyframes, scale and tracking loss")
     ros: RosConfig = section(RosConfig, "the ROS 2 node")
     ba: BAConfig = section(BAConfig, "local bundle adjustment")
+
+    def without_car_arc(self) -> "Config":
+        """This config for a camera not on a car (hand-held, flying): the car's arc off, both the
+        odometry's gate and the consensus' search (``odometry.max_arc_deviation_deg: 90``)."""
+        return dataclasses.replace(self, odometry=dataclasses.replace(self.odometry, max_arc_deviation_deg=90.0))
 
     def problems(self) -> dict[str, str]:
         odo = self.odometry

@@ -165,3 +165,29 @@ def test_eight_point_rejects_too_few_or_bad_weights():
         eight_point(x1[:7], x2[:7])
     with pytest.raises(EpipolarError):
         eight_point(x1, x2, weights=np.full(len(x1), np.nan))
+
+
+def test_a_cars_step_lies_on_the_arc_of_its_turn_and_one_yaw_finds_it_among_outliers():
+    """``arc_pose``: camera 2 half the turn off the axis, ahead, on the arc; a sideways step is
+    off it. ``arc_hypothesis`` finds a 12 deg turn from 60 true matches among 240 uniform ones,
+    to the fine grid's step, and its inliers are the true matches."""
+    from epigraph_vo.geometry.arc import FINE_STEP_DEG, arc_hypothesis, arc_pose, off_axis_deg, on_arc
+
+    R, t = arc_pose(np.array([12.0, -30.0]))
+    assert off_axis_deg(R[0], t[0]) == pytest.approx(6.0) and off_axis_deg(R[1], t[1]) == pytest.approx(15.0)
+    from epigraph_vo.geometry import camera2_centre
+    c = camera2_centre(R[0], t[0])
+    assert c[2] > 0 and c[0] > 0  # ahead, and to the right for a turn to the right
+    assert on_arc(R[0], t[0], 1.0) and on_arc(R[0], -t[0], 1.0)  # reversing along it too
+    assert not on_arc(np.eye(3), np.array([-1.0, 0.0, -0.3]), 20.0)  # 73 deg sideways, no turn
+    rng = np.random.default_rng(3)
+    X1 = np.column_stack([rng.uniform(-8, 8, 60), rng.uniform(-2, 1.5, 60), rng.uniform(4, 30, 60)])
+    X2 = X1 @ R[0].T + 1.5 * t[0]
+    x1 = X1 / X1[:, 2:]
+    x2 = X2 / X2[:, 2:]
+    x2[:, :2] += rng.normal(size=(60, 2)) * 0.5 / 500
+    o1 = np.column_stack([rng.uniform(-0.6, 0.6, (240, 2)), np.ones(240)])
+    o2 = np.column_stack([rng.uniform(-0.6, 0.6, (240, 2)), np.ones(240)])
+    Ra, ta, inliers = arc_hypothesis(np.vstack([x1, o1]), np.vstack([x2, o2]), 500.0, 2.0, 60.0)
+    assert rotation_angle_deg(Ra @ R[0].T) <= FINE_STEP_DEG
+    assert inliers[:60].mean() > 0.95 and inliers[60:].mean() < 0.1

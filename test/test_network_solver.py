@@ -239,3 +239,34 @@ def test_plus_magsac_is_not_a_head_and_consensus_suffixes_resolve(tmp_path):
     assert "gcn3gat/regression@none" in names and "gcn3gat/regression@poselib" not in names
     solver = network_solver(f"{untrained(tmp_path)}/nullspace@magsac")
     assert solver.consensus == "magsac" and solver.model_name.endswith("/nullspace@magsac")
+
+
+def test_a_sideways_consensus_gives_way_to_the_cars_arc_where_the_arc_explains_enough():
+    """The larger wrong motion above moves the camera sideways: no car does. With the car's arc
+    on (``odometry.max_arc_deviation_deg`` 20) the stage looks for a pose on the arc, the arc's
+    own one-yaw consensus among the candidates, and takes it where it explains at least
+    ``arc_min_support`` of the winner's inliers (80 of 160 here): the true motion, with no
+    network weights at all. At a share above that, or with the arc off (90), the floor stands,
+    and the arc's pose follows it as a runner-up."""
+    from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
+    from epigraph_vo.solvers.consensus import ConsensusStage
+
+    def stage(arc_deg, share):
+        return ConsensusStage("poselib", 1.0, 0.999, 10000, prior=1.0, kernel_px=0.5, min_iterations=100,
+                              min_support=1.0, arc_deviation_deg=arc_deg, arc_min_support=share)
+
+    matches, K, R, t = _two_motions(np.random.default_rng(4))
+    error = lambda d: max(float(dre_deg(R, d.R)), float(dte_deg(t, d.t)))  # noqa: E731
+    classical = stage(20.0, 0.3).classical(matches, K, K)
+    timing: dict = {}
+    arc = stage(20.0, 0.3).decide(matches, K, K, classical, [], None, timing)
+    assert arc.source.endswith("on the arc") and error(arc) < 1.0, (arc.source, error(arc))
+    assert arc.inliers[:80].mean() > 0.9 and arc.inliers[80:].mean() < 0.1
+    assert "arc" in timing
+    assert [c.source for c, _ in arc.runners_up] == ["poselib"]  # the sideways floor, kept for the odometry
+    for arc_deg, share in ((20.0, 0.6), (90.0, 0.3)):
+        kept = stage(arc_deg, share).decide(matches, K, K, classical, [], None, {})
+        assert kept.source.startswith("poselib") and error(kept) > 10.0
+    held = stage(20.0, 0.6).decide(matches, K, K, classical, [], None, {})
+    arc_pose = next(c for c, _ in held.runners_up if c.source == "arc")
+    assert max(float(dre_deg(R, arc_pose.R)), float(dte_deg(t, arc_pose.t))) < 1.0

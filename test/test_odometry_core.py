@@ -475,7 +475,7 @@ def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
     axis, no turn): no car moves so. Under the default ``max_arc_deviation_deg`` the pair is not
     believed and the frame is lost, saying why; with 90 (a hand-held camera) it is tracked, and
     its direction is the true one."""
-    from epigraph_vo.odometry.visual_odometry import _off_axis_deg
+    from epigraph_vo.geometry.arc import off_axis_deg
 
     frames = _street_step([1.2, 0.0, 0.3])  # in the camera's own frame: right, ahead
     for limit, lost in ((None, True), (90.0, False)):
@@ -486,14 +486,14 @@ def test_a_camera_that_moves_sideways_is_off_the_arc_and_not_believed():
     c = est.T_kf_cam[:3, 3]
     assert np.degrees(np.arccos(c @ [1.2, 0.0, 0.3] / np.linalg.norm(c) / np.hypot(1.2, 0.3))) < 3.0
     R = est.T_kf_cam[:3, :3].T  # X_2 = R X_1 + t
-    assert _off_axis_deg(R, -R @ c) == pytest.approx(np.degrees(np.arctan2(1.2, 0.3)), abs=3.0)
+    assert off_axis_deg(R, -R @ c) == pytest.approx(np.degrees(np.arctan2(1.2, 0.3)), abs=3.0)
 
 
 def test_a_car_that_moves_backwards_at_speed_is_not_believed(street):
     """The street played backwards (frame 6, then frame 3): the camera reverses. At a measured
     10 m/s no car does (``max_reverse_mps`` 3), and the pair is not believed; at 1 m/s, or
     where the speed is only the prior (``constant_speed``), it is tracked, backwards."""
-    from epigraph_vo.odometry.visual_odometry import _reverses
+    from epigraph_vo.geometry.arc import reverses
 
     frames = [Frame(0.0, street[6].image, street.K), Frame(0.1, street[3].image, street.K)]
     for policy, speed, lost in (("external", 10.0, True), ("external", 1.0, False), ("constant_speed", None, False)):
@@ -507,7 +507,7 @@ def test_a_car_that_moves_backwards_at_speed_is_not_believed(street):
             assert "moved backwards at 10.0 m/s" in est.message and "max_reverse_mps=3" in est.message
         else:
             R = est.T_kf_cam[:3, :3].T
-            assert _reverses(R, -R @ est.T_kf_cam[:3, 3]) and est.T_kf_cam[2, 3] < 0
+            assert reverses(R, -R @ est.T_kf_cam[:3, 3]) and est.T_kf_cam[2, 3] < 0
 
 
 def test_a_frame_whose_pair_is_not_believed_is_the_keyframe_the_next_frame_is_tracked_against():

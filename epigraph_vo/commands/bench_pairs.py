@@ -49,6 +49,10 @@ def run(args) -> int:
     sim_overrides = config.parse_overrides(args.sim, "--sim")
     sim_cfg = config.from_dict(sim_overrides, config.SimulatorConfig())
     sim = make_simulator(sim_cfg)
+    if sim_cfg.mode != "kitti" and cfg.odometry.max_arc_deviation_deg < 90:
+        log.info("%s motion is not a car's: the consensus' arc is off (odometry.max_arc_deviation_deg: 90)",
+                 sim_cfg.mode)
+        cfg = cfg.without_car_arc()
     solvers = select_solvers(cfg, args.models)
     # One stream for all ratios: the same motions and scenes at every ratio, only the outliers
     # change; and the same matches for every solver and every run.

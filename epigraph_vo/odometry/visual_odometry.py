@@ -56,8 +56,9 @@ from typing import Iterable, Iterator
 
 import numpy as np
 
-from epigraph_vo.geometry import (camera2_centre, essential_from_relative_pose, invert, make_pose,
+from epigraph_vo.geometry import (essential_from_relative_pose, invert, make_pose,
                                   rotation_angle_deg, so3_exp, so3_log)
+from epigraph_vo.geometry.arc import MIN_FLOW_PX, off_axis_deg, reverses
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
@@ -70,7 +71,6 @@ from epigraph_vo.timing import ms_since
 log = logging.getLogger(__name__)
 
 STATIONARY_FLOW_PX = 0.5  # below this median flow the camera is taken to be standing still
-ARC_MIN_FLOW_PX = 5.0  # below this median flow t's direction is too noisy to hold to the arc
 PREFETCHED = 2  # prefetched frames kept: the one about to be processed and the one after it
 
 
@@ -344,7 +344,7 @@ class VisualOdometry:
                 raise TrackingLost(f"{why}; the predicted motion refined: {again}") from None
             note, via = f", the predicted motion refined on them ({why})", "predicted motion"
         n_inliers, inl, parallax = believed
-        if parallax >= ARC_MIN_FLOW_PX:
+        if parallax >= MIN_FLOW_PX:
             self._road_pitch.add(estimate.R, estimate.t)
         length = 0.0 if parallax < STATIONARY_FLOW_PX else self._length(matches, inl, kf.K, K, estimate, dt,
                                                                          stamp, kf.landmarks, (kf.image, image))
@@ -408,14 +408,14 @@ class VisualOdometry:
             self._hold_turn_rate(*since_last, " since the last frame")
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
-        if parallax >= ARC_MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
-            off_axis = _off_axis_deg(estimate.R, estimate.t)
+        if parallax >= MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
+            off_axis = off_axis_deg(estimate.R, estimate.t)
             if off_axis > odo.max_arc_deviation_deg + turned / 2:
                 raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
                                    f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
                                    f"of the arc", motion=True)
             speed = self.scale.speed  # before this pair's measurement
-            if _reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
+            if reverses(estimate.R, estimate.t) and self.scale.measured and speed > odo.max_reverse_mps:
                 raise TrackingLost(f"moved backwards at {speed:.1f} m/s, faster than "
                                    f"odometry.max_reverse_mps={odo.max_reverse_mps:g}: a car stops before it reverses",
                                    motion=True)
@@ -632,19 +632,6 @@ def _landmarks(kpts0: np.ndarray, kpts1: np.ndarray, K0: np.ndarray, K1: np.ndar
     z2 = triangulated_depths(x1, x2, estimate.R, t / np.linalg.norm(t), camera=2) * length
     keep = np.isfinite(z2)
     return np.asarray(kpts1, dtype=np.float32)[keep], z2[keep]
-
-
-def _off_axis_deg(R: np.ndarray, t: np.ndarray) -> float:
-    """The angle between the line of camera 2's centre seen from camera 1 (``-R^T t``) and camera
-    1's optical axis, deg: forward or reversing alike. On a car's arc it is half the turn."""
-    c = camera2_centre(R, t)
-    norm = float(np.linalg.norm(c))
-    return float(np.degrees(np.arccos(min(abs(c[2]) / norm, 1.0)))) if norm > 0 else 0.0
-
-
-def _reverses(R: np.ndarray, t: np.ndarray) -> bool:
-    """Camera 2's centre lies behind camera 1: the camera moved backwards."""
-    return float(camera2_centre(R, t)[2]) < 0.0
 
 
 def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np.ndarray:

@@ -30,6 +30,15 @@ skips the stage and the network's head answers alone). For one pair
    guided rematch is believed, it takes the first runner-up they believe before it falls back
    on its motion model (``odometry.runners_up``). The support floor keeps the network from
    overruling a larger consensus; once that consensus is refused as motion, it is no floor.
+7. the car's arc (:mod:`epigraph_vo.geometry.arc`): where the winner moves the camera farther
+   off the optical axis than a car on the arc of its turn can (``odometry.max_arc_deviation_deg``,
+   which with 90 turns this step off too), and the flow is wide enough to tell, the cheapest
+   candidate *on* the arc wins instead, if it explains at least ``solver.arc_min_support`` of
+   the winner's inliers. The pool then also holds the arc's own consensus (one yaw over every
+   match, :func:`~epigraph_vo.geometry.arc.arc_hypothesis`, refined on its inliers). Repeated
+   structure, or a truck alongside, gives a second coherent motion of more matches than the
+   true one: the same rotation and a translation sideways. The classical solvers take it;
+   the arc does not.
 
 (A truncated-quadratic MSAC score at the inlier threshold and PoseLib's Cauchy refinement on all
 matches were tried first: on a rendered tuning drive that was never trained on, they picked and
@@ -37,8 +46,9 @@ pulled poses 0.03-0.06 deg worse in median than PoseLib alone; the outliers' Cau
 refinement over all matches, and a 1 px truncation ranks poses within the noise arbitrarily.)
 
 The classical solvers' poses are always among the candidates and are scored like the others, so
-the stage's answer costs at most what each classical answer costs under the stage's score: with
-``prior = 1`` a robust consensus criterion over every match, like the classical solver's own.
+the stage's answer costs at most what each classical answer costs under the stage's score (with
+``prior = 1`` a robust consensus criterion over every match, like the classical solver's own),
+unless that answer is a motion no car makes (step 7).
 With ``prior < 1`` the network may overrule a larger consensus only where the matches it trusts
 support another pose clearly better (repeated structure at 90 % outliers outvotes the true
 motion; the network's weights do not follow it).
@@ -51,7 +61,8 @@ from typing import NamedTuple
 import numpy as np
 
 from epigraph_vo.geometry import mean_focal, normalize_points
-from epigraph_vo.geometry.epipolar import sampson_residuals
+from epigraph_vo.geometry.arc import MIN_FLOW_PX, arc_hypothesis, on_arc
+from epigraph_vo.geometry.epipolar import sampson_residuals, triangulate_depths
 from epigraph_vo.geometry.refine import geman_mcclure, refine_relative_pose
 from epigraph_vo.geometry.se3 import skew
 from epigraph_vo.timing import ms_since
@@ -59,6 +70,9 @@ from epigraph_vo.timing import ms_since
 CONSENSUS = ("poselib", "magsac", "both", "none")
 MIN_TRUSTED = 16  # the guided run samples from at least this many of the highest weights
 TRUSTED = 0.5  # weight from which the network trusts a match
+ARC_MAX_YAW_DEG = 60.0  # the sharpest turn between two frames the arc's consensus tries
+ARC_THRESHOLD_FACTOR = 4.0  # the arc's consensus counts matches within this many thresholds: a
+# real camera's pitch and roll on the road leave its true matches pixels off the one-yaw model
 
 
 class Candidate(NamedTuple):
@@ -94,16 +108,19 @@ class ConsensusStage:
     cap and min_iterations its draws before the adaptive stop (those of the classical PoseLib
     solver, so its candidate is that solver's own answer); prior: the weight every match keeps
     in the score; kernel_px: the score's and the refinement's Geman-McClure scale; min_support:
-    the share of the classical floor's inliers a candidate must explain to be chosen.
+    the share of the classical floor's inliers a candidate must explain to be chosen;
+    arc_deviation_deg: the car's arc (step 7; >= 90: no arc), and arc_min_support: the share of
+    the winner's inliers a pose on the arc must explain to replace it.
     ``solvers``: the classical solvers by name, run in that order by :meth:`classical`."""
 
     def __init__(self, method: str, threshold_px: float, confidence: float,
                  max_iterations: int, prior: float, kernel_px: float, min_iterations: int,
-                 min_support: float):
+                 min_support: float, arc_deviation_deg: float = 90.0, arc_min_support: float = 1.0):
         from epigraph_vo.solvers.classical import MagsacSolver, PoselibSolver
 
         self.method, self.threshold_px, self.prior = method, float(threshold_px), float(prior)
         self.min_support = float(min_support)
+        self.arc_deviation_deg, self.arc_min_support = float(arc_deviation_deg), float(arc_min_support)
         self.kernel_px = float(kernel_px)
         self.poselib = PoselibSolver(threshold_px, confidence, max_iterations, min_iterations)
         magsac = MagsacSolver(threshold_px, confidence, max_iterations)
@@ -135,40 +152,96 @@ class ConsensusStage:
             self.prior + (1.0 - self.prior) * np.asarray(weights, float)
         pool = [c for c in pool if np.isfinite(c.R).all() and np.isfinite(c.t).all()]
         errors = {id(c): sampson_px(c.R, c.t, x1, x2, focal) for c in pool}
-        floor = self._floor_support(pool, errors, set(classical))
-        ranked = sorted(((geman_mcclure(errors[id(c)], w, self.kernel_px ** 2), i, c)
-                         for i, c in enumerate(pool)), key=lambda sc: sc[:2])
-        scored = [(cost, c) for cost, _, c in ranked if self._supported(errors[id(c)], floor)]
+        need = self.min_support * self._floor_support(pool, errors, set(classical))
+        ranked = self._ranked(pool, errors, w)
+        scored = [(cost, c) for cost, c in ranked if self._explains(errors[id(c)], need)]
         if not scored:
             return None
         cost, best = scored[0]
-        decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, floor)
-        runners_up = tuple((c, errors[id(c)] < self.threshold_px) for _, _, c in ranked if c is not best)
+        decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, need)
         timing["select"] = ms_since(tic)
+        if self._off_arc(decision, matches):
+            tic = time.perf_counter()
+            arc = self._arc_candidate(x1, x2, focal)
+            if arc is not None:
+                errors[id(arc)] = sampson_px(arc.R, arc.t, x1, x2, focal)
+                ranked = self._ranked(pool + [arc], errors, w)
+            chosen = self._on_arc(decision, ranked, errors, x1, x2, w, focal)
+            if chosen is not None:
+                best, decision = chosen
+            timing["arc"] = ms_since(tic)
+        runners_up = tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked if c is not best)
         return decision._replace(runners_up=runners_up)
+
+    def _ranked(self, pool: list, errors: dict, w: np.ndarray) -> list:
+        """``[(cost, candidate)]`` of ``pool`` under the weighted robust cost, lowest first (ties:
+        the order of ``pool``)."""
+        s2 = self.kernel_px ** 2
+        costs = [(geman_mcclure(errors[id(c)], w, s2), i) for i, c in enumerate(pool)]
+        return [(cost, pool[i]) for cost, i in sorted(costs)]
 
     def _floor_support(self, pool, errors: dict, classical: set) -> int:
         """The most matches a classical candidate explains (Sampson error below the threshold)."""
         counts = [int((errors[id(c)] < self.threshold_px).sum()) for c in pool if c.source in classical]
         return max(counts, default=0)
 
-    def _supported(self, errors_px: np.ndarray, floor: int) -> bool:
-        """Whether a pose explains at least ``min_support`` of the classical floor's matches."""
-        return int((errors_px < self.threshold_px).sum()) >= self.min_support * floor
+    def _explains(self, errors_px: np.ndarray, need: float) -> bool:
+        """Whether a pose explains (Sampson error below the threshold) at least ``need`` matches."""
+        return int((errors_px < self.threshold_px).sum()) >= need
 
     def _refined(self, best: Candidate, cost: float, errors_px: np.ndarray, x1, x2, w, focal: float,
-                 floor: int) -> Decision:
+                 need: float) -> Decision:
         """Step 5: ``best`` (its Sampson errors ``errors_px``) refined under the weighted robust
-        cost on every match, kept if no costlier and still supported."""
+        cost on every match, kept if no costlier and it still explains ``need`` matches."""
         R, t, source = best.R, best.t, best.source
         R2, t2 = refine_relative_pose([(R, t)], x1, x2, w, self.kernel_px / focal)
         if np.isfinite(R2).all() and np.isfinite(t2).all():
             errors2 = sampson_px(R2, t2, x1, x2, focal)
             cost2 = geman_mcclure(errors2, w, self.kernel_px ** 2)
-            if cost2 <= cost and self._supported(errors2, floor):
+            if cost2 <= cost and self._explains(errors2, need):
                 R, t, cost, source, errors_px = R2, t2, cost2, f"{source}+refined", errors2
         inliers = errors_px < self.threshold_px
         return Decision(np.asarray(R, float), np.asarray(t, float), inliers, source, cost)
+
+    def _off_arc(self, decision: Decision, matches) -> bool:
+        """Step 7 applies: the car's arc is on, the winner's flow measures its translation's
+        direction, and the winner is off the arc."""
+        if self.arc_deviation_deg >= 90.0 or not decision.inliers.any():
+            return False
+        inl = decision.inliers
+        flow = np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)
+        return float(np.median(flow)) >= MIN_FLOW_PX and not on_arc(decision.R, decision.t,
+                                                                     self.arc_deviation_deg)
+
+    def _on_arc(self, winner: Decision, ranked: list, errors: dict, x1, x2, w, focal: float):
+        """Step 7: ``(candidate, Decision)`` of the cheapest candidate of ``ranked`` on the arc
+        that explains at least ``arc_min_support`` of the winner's inliers, refined where it
+        stays on the arc; None where there is none."""
+        need = self.arc_min_support * int(winner.inliers.sum())
+        on = [(cost, c) for cost, c in ranked if on_arc(c.R, c.t, self.arc_deviation_deg)
+              and self._explains(errors[id(c)], need)]
+        if not on:
+            return None
+        cost, best = on[0]
+        decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, need)
+        if not on_arc(decision.R, decision.t, self.arc_deviation_deg):
+            decision = Decision(np.asarray(best.R, float), np.asarray(best.t, float),
+                                errors[id(best)] < self.threshold_px, best.source, cost)
+        return best, decision._replace(source=f"{decision.source} on the arc")
+
+    def _arc_candidate(self, x1, x2, focal: float) -> Candidate | None:
+        """The arc's consensus over every match, refined as a full pose on its inliers, ``t``'s
+        sign by cheirality; None where fewer than five matches fit it."""
+        R, t, fit = arc_hypothesis(x1, x2, focal, ARC_THRESHOLD_FACTOR * self.threshold_px,
+                                   ARC_MAX_YAW_DEG)
+        if fit.sum() < 5:
+            return None
+        R, t = refine_relative_pose([(R, t)], x1, x2, fit.astype(float), self.kernel_px / focal)
+        inliers = sampson_px(R, t, x1, x2, focal) < ARC_THRESHOLD_FACTOR * self.threshold_px
+        z1, z2 = triangulate_depths(R, t, x1[inliers], x2[inliers])
+        ahead = int(np.count_nonzero((z1 > 0) & (z2 > 0)))
+        behind = int(np.count_nonzero((z1 < 0) & (z2 < 0)))
+        return Candidate("arc", R, t if ahead >= behind else -t)
 
 
 def _trusted(weights: np.ndarray) -> np.ndarray:

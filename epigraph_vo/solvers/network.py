@@ -132,14 +132,16 @@ class NetworkSolver(RelativePoseSolver):
     refinement, or without a consensus stage of the nullspace head's refinement (0 = the
     eight-point pose as it is); consensus: :data:`~epigraph_vo.solvers.consensus.CONSENSUS`;
     consensus_prior: the weight each match keeps in the consensus score beside the network's;
-    min_support: the share of the classical pose's inliers a consensus candidate must explain.
+    min_support: the share of the classical pose's inliers a consensus candidate must explain;
+    arc_deviation_deg, arc_min_support: the car's arc of the consensus stage (>= 90: none).
     """
 
     name = "network"
 
     def __init__(self, model: str, graph_cfg, *, device: str, num_threads: int, threshold_px: float,
                  confidence: float, max_iterations: int, refine_kernel_px: float, consensus: str,
-                 consensus_prior: float, min_iterations: int, min_support: float):
+                 consensus_prior: float, min_iterations: int, min_support: float,
+                 arc_deviation_deg: float = 90.0, arc_min_support: float = 1.0):
         import torch
 
         from epigraph_vo.network.checkpoint import load_network
@@ -158,7 +160,7 @@ class NetworkSolver(RelativePoseSolver):
         self.refine_kernel_px = float(refine_kernel_px) if self.head != "regression" else 0.0
         self.stage = None if consensus == "none" else ConsensusStage(
             consensus, threshold_px, confidence, max_iterations, consensus_prior, refine_kernel_px,
-            min_iterations, min_support)
+            min_iterations, min_support, arc_deviation_deg, arc_min_support)
         self._warm_up()
 
     def _warm_up(self) -> None:
@@ -339,4 +341,6 @@ def make_network_solver(cfg) -> NetworkSolver:
                          refine_kernel_px=sv.refine_kernel_px, consensus=sv.consensus,
                          consensus_prior=sv.consensus_prior,
                          min_iterations=sv.poselib_min_iterations,
-                         min_support=sv.consensus_min_support)
+                         min_support=sv.consensus_min_support,
+                         arc_deviation_deg=cfg.odometry.max_arc_deviation_deg,
+                         arc_min_support=sv.arc_min_support)
