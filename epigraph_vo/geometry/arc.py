@@ -20,6 +20,7 @@ from epigraph_vo.geometry.se3 import camera2_centre
 MIN_FLOW_PX = 5.0  # below this median flow t's direction is too noisy to hold to the arc
 COARSE_STEP_DEG = 0.5  # the yaw grid of :func:`arc_hypothesis`, then refined around its peak
 FINE_STEP_DEG = 0.05
+COARSE_MATCHES = 500  # the coarse grid scores an evenly strided subset of at most this many matches
 
 
 def off_axis_deg(R: np.ndarray, t: np.ndarray) -> float:
@@ -62,12 +63,13 @@ def arc_hypothesis(x1: np.ndarray, x2: np.ndarray, focal: float, threshold_px: f
     x1, x2 ``[N, 3]``: normalized homogeneous points. Each yaw is scored by MSAC, the sum of
     the squared Sampson errors (pixels, over ``focal``) truncated at ``threshold_px``; a match
     is an inlier below it. The yaw is searched in ``[-max_yaw_deg, max_yaw_deg]`` on a
-    :data:`COARSE_STEP_DEG` grid and then on a :data:`FINE_STEP_DEG` grid about the best; a tie
-    goes to the smaller turn. The arc is only a model of the motion: its inliers are where a
+    :data:`COARSE_STEP_DEG` grid (on at most :data:`COARSE_MATCHES` of the matches) and then on a
+    :data:`FINE_STEP_DEG` grid about the best (on all of them); a tie goes to the smaller turn. The arc is only a model of the motion: its inliers are where a
     full pose is refined from.
     """
     coarse = np.arange(-max_yaw_deg, max_yaw_deg + COARSE_STEP_DEG / 2, COARSE_STEP_DEG)
-    best = coarse[_best_yaw(coarse, x1, x2, focal, threshold_px)]
+    sub = np.linspace(0, len(x1) - 1, min(len(x1), COARSE_MATCHES)).astype(int)
+    best = coarse[_best_yaw(coarse, x1[sub], x2[sub], focal, threshold_px)]
     fine = best + np.arange(-COARSE_STEP_DEG, COARSE_STEP_DEG + FINE_STEP_DEG / 2, FINE_STEP_DEG)
     yaw = fine[_best_yaw(fine, x1, x2, focal, threshold_px)]
     R, t = arc_pose(yaw)
@@ -87,8 +89,8 @@ def _sampson_px(R: np.ndarray, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, fo
     tx[:, 0, 1], tx[:, 0, 2], tx[:, 1, 2] = -t[:, 2], t[:, 1], -t[:, 0]
     tx[:, 1, 0], tx[:, 2, 0], tx[:, 2, 1] = t[:, 2], -t[:, 1], t[:, 0]
     E = tx @ R
-    Ex1 = np.einsum("gij,nj->gni", E, x1)
-    Etx2 = np.einsum("gji,nj->gni", E, x2)
-    num = np.einsum("ni,gni->gn", x2, Ex1)
+    Ex1 = x1 @ np.swapaxes(E, 1, 2)  # [G, N, 3]: E x1 per match
+    Etx2 = x2 @ E  # E^T x2
+    num = (Ex1 * x2).sum(axis=2)
     den = Ex1[..., 0] ** 2 + Ex1[..., 1] ** 2 + Etx2[..., 0] ** 2 + Etx2[..., 1] ** 2
     return np.abs(num) / np.sqrt(np.maximum(den, 1e-300)) * focal
