@@ -60,9 +60,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from epigraph_vo.geometry import mean_focal, normalize_points
-from epigraph_vo.geometry.arc import MIN_FLOW_PX, arc_hypothesis, on_arc
-from epigraph_vo.geometry.epipolar import sampson_residuals, triangulate_depths
+from epigraph_vo.geometry import mean_focal, normalize_points, rotation_angle_deg
+from epigraph_vo.geometry.arc import MIN_FLOW_PX, arc_hypothesis, on_arc, reverses
+from epigraph_vo.geometry.epipolar import sampson_residuals
 from epigraph_vo.geometry.refine import geman_mcclure, refine_relative_pose
 from epigraph_vo.geometry.se3 import skew
 from epigraph_vo.timing import ms_since
@@ -70,7 +70,7 @@ from epigraph_vo.timing import ms_since
 CONSENSUS = ("poselib", "magsac", "both", "none")
 MIN_TRUSTED = 16  # the guided run samples from at least this many of the highest weights
 TRUSTED = 0.5  # weight from which the network trusts a match
-ARC_MAX_YAW_DEG = 60.0  # the sharpest turn between two frames the arc's consensus tries
+ARC_MAX_YAW_DEG = 60.0  # the sharpest turn between two frames the arc tries, and a pose on it may make
 ARC_THRESHOLD_FACTOR = 4.0  # the arc's consensus counts matches within this many thresholds: a
 # real camera's pitch and roll on the road leave its true matches pixels off the one-yaw model
 
@@ -215,33 +215,32 @@ class ConsensusStage:
 
     def _on_arc(self, winner: Decision, ranked: list, errors: dict, x1, x2, w, focal: float):
         """Step 7: ``(candidate, Decision)`` of the cheapest candidate of ``ranked`` on the arc
-        that explains at least ``arc_min_support`` of the winner's inliers, refined where it
-        stays on the arc; None where there is none."""
+        that explains at least ``arc_min_support`` of the winner's inliers; None where there is
+        none. Not refined on every match: the larger wrong consensus is near, and a refinement
+        under the weighted cost slides into it (a highway pair 0.5 s apart: the arc's pose 0.26
+        deg off, refined 8.4 deg, still on the arc). Each candidate was refined on its own
+        inliers already (LO-RANSAC; the arc's, :meth:`_arc_candidate`)."""
         need = self.arc_min_support * int(winner.inliers.sum())
         on = [(cost, c) for cost, c in ranked if on_arc(c.R, c.t, self.arc_deviation_deg)
-              and self._explains(errors[id(c)], need)]
+              and rotation_angle_deg(c.R) <= ARC_MAX_YAW_DEG and self._explains(errors[id(c)], need)]
         if not on:
             return None
         cost, best = on[0]
-        decision = self._refined(best, cost, errors[id(best)], x1, x2, w, focal, need)
-        if not on_arc(decision.R, decision.t, self.arc_deviation_deg):
-            decision = Decision(np.asarray(best.R, float), np.asarray(best.t, float),
-                                errors[id(best)] < self.threshold_px, best.source, cost)
-        return best, decision._replace(source=f"{decision.source} on the arc")
+        return best, Decision(np.asarray(best.R, float), np.asarray(best.t, float),
+                              errors[id(best)] < self.threshold_px, f"{best.source} on the arc", cost)
 
     def _arc_candidate(self, x1, x2, focal: float) -> Candidate | None:
-        """The arc's consensus over every match, refined as a full pose on its inliers, ``t``'s
-        sign by cheirality; None where fewer than five matches fit it."""
+        """The arc's consensus over every match, refined as a full pose on its inliers, moving
+        forward; None where fewer than five matches fit it. Forward, not by cheirality: a pose
+        of far points triangulates about as many of them behind the cameras as in front (on the
+        tuning pairs 1 s apart the arc's pose went backwards on 137 against 85), and a car that
+        reverses along its arc is on the arc already, so this step never runs for it."""
         R, t, fit = arc_hypothesis(x1, x2, focal, ARC_THRESHOLD_FACTOR * self.threshold_px,
                                    ARC_MAX_YAW_DEG)
         if fit.sum() < 5:
             return None
         R, t = refine_relative_pose([(R, t)], x1, x2, fit.astype(float), self.kernel_px / focal)
-        inliers = sampson_px(R, t, x1, x2, focal) < ARC_THRESHOLD_FACTOR * self.threshold_px
-        z1, z2 = triangulate_depths(R, t, x1[inliers], x2[inliers])
-        ahead = int(np.count_nonzero((z1 > 0) & (z2 > 0)))
-        behind = int(np.count_nonzero((z1 < 0) & (z2 < 0)))
-        return Candidate("arc", R, t if ahead >= behind else -t)
+        return Candidate("arc", R, -t if reverses(R, t) else t)
 
 
 def _trusted(weights: np.ndarray) -> np.ndarray:
