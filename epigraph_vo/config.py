@@ -204,7 +204,8 @@ class SolverConfig:
                                    "one-yaw consensus among them, replaces it if it explains at "
                                    "least this share of its inliers (repeated structure, or a "
                                    "vehicle alongside, outvotes the true motion with a sideways "
-                                   "one)", gt=0.0, le=1.0)
+                                   "one). The odometry tracks with the pose it replaced and tries "
+                                   "the arc's first among its runners-up", gt=0.0, le=1.0)
 
     def problems(self) -> dict[str, str]:
         consensus = self.model.rpartition("@")[2] if "@" in self.model else self.consensus
@@ -264,7 +265,9 @@ class OdometryConfig:
                              "guided matches', which serve the prediction. They are the network's "
                              "other consensus candidates: leaving a turn its winner's translation "
                              "can flip, a pose of far inliers, while its second hypothesis has the "
-                             "motion. The classical solvers have none")
+                             "motion; where the car's arc replaced the consensus' pose "
+                             "(solver.arc_min_support), the pose on the arc is the first. The "
+                             "classical solvers have none")
     guided_retry: bool = param(True, "where a frame is lost on the keyframe and on the previous "
                                "frame, match it once more against the nearer of the two among "
                                "the candidates near the epipolar lines of the motion constant "

@@ -246,8 +246,9 @@ def test_a_sideways_consensus_gives_way_to_the_cars_arc_where_the_arc_explains_e
     on (``odometry.max_arc_deviation_deg`` 20) the stage looks for a pose on the arc, the arc's
     own one-yaw consensus among the candidates, and takes it where it explains at least
     ``arc_min_support`` of the winner's inliers (80 of 160 here): the true motion, with no
-    network weights at all. At a share above that, or with the arc off (90), the floor stands,
-    and the arc's pose follows it as a runner-up."""
+    network weights at all; the winner it displaced comes with it, for a caller that has more to
+    go on. At a share above that, or with the arc off (90), the floor stands, and the arc's pose
+    follows it as a runner-up."""
     from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
     from epigraph_vo.solvers.consensus import ConsensusStage
 
@@ -263,7 +264,11 @@ def test_a_sideways_consensus_gives_way_to_the_cars_arc_where_the_arc_explains_e
     assert arc.source.endswith("on the arc") and error(arc) < 1.0, (arc.source, error(arc))
     assert arc.inliers[:80].mean() > 0.9 and arc.inliers[80:].mean() < 0.1
     assert "arc" in timing
-    assert [c.source for c, _ in arc.runners_up] == ["poselib"]  # the sideways floor, kept for the odometry
+    assert [c.source for c, _ in arc.runners_up] == ["poselib"]  # the sideways floor
+    # the odometry tracks with the winner it displaced, the arc's pose its first runner-up
+    assert arc.displaced.source.startswith("poselib") and error(arc.displaced) > 10.0
+    first, inliers = arc.displaced.runners_up[0]
+    assert first.source == "arc" and np.array_equal(inliers, arc.inliers)
     for arc_deg, share in ((20.0, 0.6), (90.0, 0.3)):
         kept = stage(arc_deg, share).decide(matches, K, K, classical, [], None, {})
         assert kept.source.startswith("poselib") and error(kept) > 10.0

@@ -318,6 +318,7 @@ class VisualOdometry:
         note, why = "", refused
         if why is None:
             estimate = self.solver.solve_pair(matches, kf.K, K, kf.image, image)
+            estimate = estimate.displaced or estimate  # the car's arc: a last resort here
             timing.update(estimate.timing_ms)
             try:
                 believed = self._believe(estimate, matches, kf, stamp)

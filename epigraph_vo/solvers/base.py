@@ -25,6 +25,11 @@ class PoseEstimate:
     ok: False when the estimate is unusable (too few matches, degenerate, NaN).
     runners_up: the solver's next poses, best first, for a caller whose own checks refuse this
     one (the odometry's motion gates); the network's consensus candidates, empty for the others.
+    displaced: where the solver's car prior replaced its consensus (the network's arc step: that
+    consensus moved the camera sideways), the pose it replaced, with this one first among its
+    runners-up; a caller with more to go on (the odometry: other references, a rematch along
+    its predicted motion) tracks with that and keeps this pose for its last resort. None
+    elsewhere.
     """
 
     R: np.ndarray
@@ -36,6 +41,7 @@ class PoseEstimate:
     ok: bool = True
     message: str = ""
     runners_up: tuple = ()
+    displaced: "PoseEstimate | None" = None
 
     @property
     def T_rel(self) -> np.ndarray:

@@ -35,7 +35,9 @@ skips the stage and the network's head answers alone). For one pair
    which with 90 turns this step off too), and the flow is wide enough to tell, the cheapest
    candidate *on* the arc wins instead, if it explains at least ``solver.arc_min_support`` of
    the winner's inliers. The pool then also holds the arc's own consensus (one yaw over every
-   match, :func:`~epigraph_vo.geometry.arc.arc_hypothesis`, refined on its inliers). Repeated
+   match, :func:`~epigraph_vo.geometry.arc.arc_hypothesis`, refined on its inliers). The
+   winner stays a runner-up and is the decision's ``displaced``: the odometry tracks with it and
+   tries the pose on the arc first among its runners-up, at its last resort. Repeated
    structure, or a truck alongside, gives a second coherent motion of more matches than the
    true one: the same rotation and a translation sideways. The classical solvers take it;
    the arc does not.
@@ -86,7 +88,9 @@ class Candidate(NamedTuple):
 class Decision(NamedTuple):
     """The stage's answer: the pose, its inliers ``[N]`` (Sampson error below the threshold),
     which candidate won (``source``, ``+refined`` where the refinement stood), and its cost;
-    ``runners_up``: the other candidates as ``(candidate, inliers)``, lowest cost first (step 6)."""
+    ``runners_up``: the other candidates as ``(candidate, inliers)``, lowest cost first (step 6);
+    ``displaced``: where the car's arc replaced the winner (step 7), the winner's decision, the
+    pose on the arc first among its runners-up."""
 
     R: np.ndarray
     t: np.ndarray
@@ -94,6 +98,7 @@ class Decision(NamedTuple):
     source: str
     cost: float
     runners_up: tuple = ()
+    displaced: "Decision | None" = None
 
 
 def sampson_px(R, t, x1: np.ndarray, x2: np.ndarray, focal: float) -> np.ndarray:
@@ -168,7 +173,11 @@ class ConsensusStage:
                 ranked = self._ranked(pool + [arc], errors, w)
             chosen = self._on_arc(decision, ranked, errors, x1, x2, w, focal)
             if chosen is not None:
-                best, decision = chosen
+                on, on_decision = chosen
+                rest = tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked
+                             if c is not best and c is not on)
+                displaced = decision._replace(runners_up=((on, on_decision.inliers), *rest))
+                best, decision = on, on_decision._replace(displaced=displaced)
             timing["arc"] = ms_since(tic)
         runners_up = tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked if c is not best)
         return decision._replace(runners_up=runners_up)

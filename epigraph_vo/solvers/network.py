@@ -237,12 +237,7 @@ class NetworkSolver(RelativePoseSolver):
         decision = self.stage.decide(matches, K0, K1, classical, candidates, weights, timing)
         if decision is None:
             return PoseEstimate.failure(len(matches), "network: no finite candidate pose", timing)
-        runners_up = tuple(PoseEstimate(R=np.asarray(c.R, float), t=np.asarray(c.t, float), inliers=inliers,
-                                        scale=pose.scale, n_nodes=graph.n_nodes, message=f"consensus: {c.source}")
-                           for c, inliers in decision.runners_up)
-        return PoseEstimate(R=decision.R, t=decision.t, inliers=decision.inliers,
-                            scale=pose.scale, n_nodes=graph.n_nodes, timing_ms=timing,
-                            message=f"consensus: {decision.source}", runners_up=runners_up)
+        return _estimate(decision, pose.scale, graph.n_nodes, timing)
 
     def inlier_weights(self, matches: Matches, K0: np.ndarray, K1: np.ndarray) -> np.ndarray:
         """``[N]`` the nullspace head's inlier weights in [0, 1] of every match (0 where the
@@ -329,6 +324,18 @@ def checked_graph(graph_cfg, ckpt: dict, path):
         _SAID.add((str(path), line))  # once per checkpoint and settings, not once per solver built
         log.info("%s: graph settings other than its training's: %s", path, line)
     return graph_cfg
+
+
+def _estimate(decision, scale, n_nodes: int, timing: dict) -> PoseEstimate:
+    """The :class:`PoseEstimate` of a consensus ``decision``: its runners-up as estimates, and
+    the winner the car's arc displaced as ``displaced``."""
+    runners_up = tuple(PoseEstimate(R=np.asarray(c.R, float), t=np.asarray(c.t, float), inliers=inliers,
+                                    scale=scale, n_nodes=n_nodes, message=f"consensus: {c.source}")
+                       for c, inliers in decision.runners_up)
+    displaced = None if decision.displaced is None else _estimate(decision.displaced, scale, n_nodes, timing)
+    return PoseEstimate(R=decision.R, t=decision.t, inliers=decision.inliers, scale=scale, n_nodes=n_nodes,
+                        timing_ms=timing, message=f"consensus: {decision.source}", runners_up=runners_up,
+                        displaced=displaced)
 
 
 def make_network_solver(cfg) -> NetworkSolver:
