@@ -57,8 +57,14 @@ def main(argv=None) -> int:
     from epigraph_vo.apps.pair_benchmark import (markdown_table, network_models,
                                                        run_benchmark, select_solvers)
 
+    from epigraph_vo.errors import EpigraphError
+
     torch.set_num_threads(args.threads)
-    pairs = validation_pairs(config.load_train(args.config), args.pairs)
+    try:
+        pairs = validation_pairs(config.load_train(args.config), args.pairs)
+    except EpigraphError as exc:  # e.g. the training cache not built yet (config/train.yaml says how)
+        print(f"eval_validation: error: {exc}", file=sys.stderr)
+        return 2
     names = ["magsac", "poselib", *network_models()] if args.models == "all" else \
         args.models.split(",")
     groups = grouped(pairs)
