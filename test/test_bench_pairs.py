@@ -82,3 +82,18 @@ def test_the_straight_prior_ignores_the_matches(capsys):
                  "--sim", "mode=general", "--json"]) == 0
     general = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert general["mode"] == "general" and general["results"][0]["median_max_deg"] > 10.0
+
+
+def test_pairs_that_are_not_a_cars_are_solved_without_the_cars_arc(caplog):
+    """``--sim mode=general`` draws hand-held 6-DoF motion, which steps sideways as no car does:
+    the run says so and turns the consensus' arc off; car pairs keep it."""
+    import logging
+
+    with caplog.at_level(logging.INFO, logger="epigraph_vo.commands.bench_pairs"):
+        assert main(["bench-pairs", "--pairs", "1", "--outliers", "0", "--models", "magsac",
+                     "--sim", "mode=general"]) == 0
+    assert "general motion is not a car's: the consensus' arc is off" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.INFO, logger="epigraph_vo.commands.bench_pairs"):
+        assert main(["bench-pairs", "--pairs", "1", "--outliers", "0", "--models", "magsac"]) == 0
+    assert "arc is off" not in caplog.text

@@ -105,6 +105,12 @@ def test_the_registry_builds_it_from_the_config(tmp_path):
     cfg = config.from_dict({"solver": {"method": "network", "model": str(untrained(tmp_path))}})
     solver = make_solver(cfg)
     assert isinstance(solver, NetworkSolver) and solver.head == "nullspace"
+    # the consensus holds the car's arc the odometry gate holds, and a hand-held config has none
+    assert solver.stage.arc_deviation_deg == cfg.odometry.max_arc_deviation_deg < 90
+    assert solver.stage.arc_min_support == cfg.solver.arc_min_support
+    free = cfg.without_car_arc()
+    assert make_solver(free).stage.arc_deviation_deg == 90 and cfg.odometry.max_arc_deviation_deg < 90
+    assert free.solver == cfg.solver and free.odometry.max_rotation_dps == cfg.odometry.max_rotation_dps
 
 
 @pytest.mark.parametrize("model", ["", "gcn3gat/nullspace@none"])
