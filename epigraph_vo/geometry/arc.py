@@ -63,9 +63,9 @@ def arc_hypothesis(x1: np.ndarray, x2: np.ndarray, focal: float, threshold_px: f
     x1, x2 ``[N, 3]``: normalized homogeneous points. Each yaw is scored by MSAC, the sum of
     the squared Sampson errors (pixels, over ``focal``) truncated at ``threshold_px``; a match
     is an inlier below it. The yaw is searched in ``[-max_yaw_deg, max_yaw_deg]`` on a
-    :data:`COARSE_STEP_DEG` grid (on at most :data:`COARSE_MATCHES` of the matches) and then on a
-    :data:`FINE_STEP_DEG` grid about the best (on all of them); a tie goes to the smaller turn. The arc is only a model of the motion: its inliers are where a
-    full pose is refined from.
+    :data:`COARSE_STEP_DEG` grid (on at most :data:`COARSE_MATCHES` of the matches) and then on
+    a :data:`FINE_STEP_DEG` grid about the best (on all of them); a tie goes to the smaller turn.
+    The arc is only a model of the motion: its inliers are where a full pose is refined from.
     """
     coarse = np.arange(-max_yaw_deg, max_yaw_deg + COARSE_STEP_DEG / 2, COARSE_STEP_DEG)
     sub = np.linspace(0, len(x1) - 1, min(len(x1), COARSE_MATCHES)).astype(int)

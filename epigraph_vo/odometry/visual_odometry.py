@@ -58,7 +58,7 @@ import numpy as np
 
 from epigraph_vo.geometry import (essential_from_relative_pose, invert, make_pose,
                                   rotation_angle_deg, so3_exp, so3_log)
-from epigraph_vo.geometry.arc import MIN_FLOW_PX, off_axis_deg, reverses
+from epigraph_vo.geometry.arc import MIN_FLOW_PX, off_axis_deg, on_arc, reverses
 from epigraph_vo.odometry.estimate import OdometryEstimate
 from epigraph_vo.odometry.keyframes import Keyframe, KeyframeBuffer, KeyframePolicy
 from epigraph_vo.odometry.local_mapping import KeyframeEvent, LocalMapper, apply_refinement
@@ -410,8 +410,8 @@ class VisualOdometry:
         inl = estimate.inliers.astype(bool) if len(estimate.inliers) == len(matches) else slice(None)
         parallax = float(np.median(np.linalg.norm(matches.kpts1[inl] - matches.kpts0[inl], axis=1)))
         if parallax >= MIN_FLOW_PX:  # t's direction is measured: hold it to the arc, the road along it
-            off_axis = off_axis_deg(estimate.R, estimate.t)
-            if off_axis > odo.max_arc_deviation_deg + turned / 2:
+            if not on_arc(estimate.R, estimate.t, odo.max_arc_deviation_deg):
+                off_axis = off_axis_deg(estimate.R, estimate.t)
                 raise TrackingLost(f"moved {off_axis:.0f} deg off the optical axis, turning {turned:.1f} deg: "
                                    f"beyond odometry.max_arc_deviation_deg={odo.max_arc_deviation_deg:g} "
                                    f"of the arc", motion=True)

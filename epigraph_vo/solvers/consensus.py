@@ -171,7 +171,7 @@ class ConsensusStage:
             if arc is not None:
                 errors[id(arc)] = sampson_px(arc.R, arc.t, x1, x2, focal)
                 ranked = self._ranked(pool + [arc], errors, w)
-            chosen = self._on_arc(decision, ranked, errors, x1, x2, w, focal)
+            chosen = self._on_arc(decision, ranked, errors)
             if chosen is not None:
                 on, on_decision = chosen
                 rest = tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked
@@ -222,7 +222,7 @@ class ConsensusStage:
         return float(np.median(flow)) >= MIN_FLOW_PX and not on_arc(decision.R, decision.t,
                                                                      self.arc_deviation_deg)
 
-    def _on_arc(self, winner: Decision, ranked: list, errors: dict, x1, x2, w, focal: float):
+    def _on_arc(self, winner: Decision, ranked: list, errors: dict):
         """Step 7: ``(candidate, Decision)`` of the cheapest candidate of ``ranked`` on the arc
         that explains at least ``arc_min_support`` of the winner's inliers; None where there is
         none. Not refined on every match: the larger wrong consensus is near, and a refinement
