@@ -26,6 +26,7 @@ def pair():
 def untrained(tmp_path, head="nullspace", graph=None):
     cfg = NetworkConfig(hidden=16, head=head, reweight_iterations=1)
     path = tmp_path / f"tiny_{head}.pt"
+    torch.manual_seed(0)  # the same random weights in every run
     train = {"graph": graph or {"tau": 1.0}}
     save_checkpoint(path, build_network(cfg), cfg, train=train)
     return path
@@ -76,7 +77,9 @@ def test_the_consensus_weighs_the_heads_own_answer_among_its_candidates(tmp_path
     from epigraph_vo.evaluation.metrics import dre_deg, dte_deg
     weighted = seen["nullspace+weighted"]
     np.testing.assert_allclose(weighted.R @ weighted.R.T, np.eye(3), atol=1e-9)
-    assert dre_deg(alone.R, weighted.R) < 1.0 and dte_deg(alone.t, weighted.t) < 1.0
+    # up to t's sign: an untrained head's pose is not the pair's motion, and its cheirality was
+    # seen to fall either way between the two runs (about 1 in 12 with unseeded weights)
+    assert dre_deg(alone.R, weighted.R) < 1.0 and min(dte_deg(alone.t, weighted.t), dte_deg(-alone.t, weighted.t)) < 1.0
     assert dte_deg(seen["nullspace"].t, weighted.t) > 1e-6
 
 
