@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from epigraph_vo.geometry.rotation import rotation_angle_deg
-from epigraph_vo.geometry.se3 import camera2_centre
+from epigraph_vo.geometry.se3 import camera2_centre, skew
 
 MIN_FLOW_PX = 5.0  # below this median flow t's direction is too noisy to hold to the arc
 COARSE_STEP_DEG = 0.5  # the yaw grid of :func:`arc_hypothesis`, then refined around its peak
@@ -85,10 +85,7 @@ def _best_yaw(yaws: np.ndarray, x1, x2, focal: float, threshold_px: float) -> in
 
 def _sampson_px(R: np.ndarray, t: np.ndarray, x1: np.ndarray, x2: np.ndarray, focal: float) -> np.ndarray:
     """``[G, N]`` absolute Sampson errors in pixels of ``G`` poses ``R [G, 3, 3], t [G, 3]``."""
-    tx = np.zeros(R.shape)
-    tx[:, 0, 1], tx[:, 0, 2], tx[:, 1, 2] = -t[:, 2], t[:, 1], -t[:, 0]
-    tx[:, 1, 0], tx[:, 2, 0], tx[:, 2, 1] = t[:, 2], -t[:, 1], t[:, 0]
-    E = tx @ R
+    E = skew(t) @ R
     Ex1 = x1 @ np.swapaxes(E, 1, 2)  # [G, N, 3]: E x1 per match
     Etx2 = x2 @ E  # E^T x2
     num = (Ex1 * x2).sum(axis=2)

@@ -174,13 +174,16 @@ class ConsensusStage:
             chosen = self._on_arc(decision, ranked, errors)
             if chosen is not None:
                 on, on_decision = chosen
-                rest = tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked
-                             if c is not best and c is not on)
+                rest = self._runners_up(ranked, errors, best, on)
                 displaced = decision._replace(runners_up=((on, on_decision.inliers), *rest))
                 best, decision = on, on_decision._replace(displaced=displaced)
             timing["arc"] = ms_since(tic)
-        runners_up = tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked if c is not best)
-        return decision._replace(runners_up=runners_up)
+        return decision._replace(runners_up=self._runners_up(ranked, errors, best))
+
+    def _runners_up(self, ranked: list, errors: dict, *chosen: Candidate) -> tuple:
+        """``((candidate, inliers), ...)`` of ``ranked`` but the ``chosen``, in its order."""
+        return tuple((c, errors[id(c)] < self.threshold_px) for _, c in ranked
+                     if all(c is not x for x in chosen))
 
     def _ranked(self, pool: list, errors: dict, w: np.ndarray) -> list:
         """``[(cost, candidate)]`` of ``pool`` under the weighted robust cost, lowest first (ties:

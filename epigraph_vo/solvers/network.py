@@ -141,7 +141,7 @@ class NetworkSolver(RelativePoseSolver):
     def __init__(self, model: str, graph_cfg, *, device: str, num_threads: int, threshold_px: float,
                  confidence: float, max_iterations: int, refine_kernel_px: float, consensus: str,
                  consensus_prior: float, min_iterations: int, min_support: float,
-                 arc_deviation_deg: float = 90.0, arc_min_support: float = 1.0):
+                 arc_deviation_deg: float, arc_min_support: float):
         import torch
 
         from epigraph_vo.network.checkpoint import load_network
