@@ -3,7 +3,10 @@
 The pairs carry the matcher's matches and the sequence's ground truth; each solver sees exactly
 the same matches. Rows per spacing ``d`` (frames between the two images): median DRE, DTE and
 max(DRE, DTE), success rate (max < 5 deg), AUC, time per pair; a failed estimate counts as
-180 deg. The condensed table gives median max(DRE, DTE) (success rate) per solver and spacing.
+180 deg. The condensed table gives median max(DRE, DTE) (success rate) per solver and spacing;
+the paired one compares each network row with the best classical solver on the same pairs
+(``pair_benchmark.paired_comparison``: better / tied / worse, the geometric mean ratio of the
+errors, and the difference of medians with its bootstrap interval).
 
     .venv/bin/epigraph-vo cache-pairs --sequence ../shared/data/kitti01/sequences/01 \\
         --spacing 0.1,0.5,1.0 --out out/kitti01_pairs.npz
@@ -55,19 +58,25 @@ def main(argv=None) -> int:
 
     from epigraph_vo import config
     from epigraph_vo.data.pairs import load_pairs
-    from epigraph_vo.apps.pair_benchmark import markdown_table, run_benchmark, select_solvers
+    from epigraph_vo.apps.pair_benchmark import (markdown_table, paired_rows, paired_table,
+                                                run_benchmark, select_solvers)
 
     torch.set_num_threads(args.threads)
     groups = groups_by_spacing(load_pairs(args.pairs), args.stride)
     solvers = select_solvers(config.load(None, config.parse_overrides(args.set)), args.models)
     with tqdm(total=sum(len(g) for g in groups.values()), desc="pairs", unit="pair") as bar:
-        rows = run_benchmark(solvers, groups, progress=bar.update)
+        per_pair: dict = {}
+        rows = run_benchmark(solvers, groups, progress=bar.update, per_pair=per_pair)
+    paired = paired_rows(rows, per_pair)
     print(f"{args.pairs}: " + ", ".join(f"{g}: {len(p)} pairs" for g, p in groups.items()) + "\n")
     print(markdown_table(rows, group_label="spacing"))
     print("\nMedian max(DRE, DTE) in degrees (success rate):\n")
     print(condensed(rows))
+    if paired:
+        print("\nPair by pair against the best classical solver of each spacing:\n")
+        print(paired_table(paired, group_label="spacing"))
     if args.json:
-        print(json.dumps({"pairs": args.pairs, "results": rows}))
+        print(json.dumps({"pairs": args.pairs, "results": rows, "paired": paired}))
     return 0
 
 

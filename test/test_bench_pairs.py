@@ -97,3 +97,56 @@ def test_pairs_that_are_not_a_cars_are_solved_without_the_cars_arc(caplog):
     with caplog.at_level(logging.INFO, logger="epigraph_vo.commands.bench_pairs"):
         assert main(["bench-pairs", "--pairs", "1", "--outliers", "0", "--models", "magsac"]) == 0
     assert "arc is off" not in caplog.text
+
+
+def test_a_paired_comparison_counts_the_pairs_and_brackets_the_difference_of_medians():
+    from epigraph_vo.apps.pair_benchmark import FAILED_DEG, TIE_DEG, paired_comparison
+    rng = np.random.default_rng(3)
+    b = rng.uniform(0.1, 1.0, 200)
+    a = 0.5 * b  # twice as precise on every pair
+    a[:20] = b[:20]  # the same pose on 20
+    a[20] = np.nan  # a failure scores FAILED_DEG, a loss
+    r = paired_comparison(a, b)
+    assert r["pairs"] == 200 and r["tied"] == pytest.approx(0.1) and r["worse"] == pytest.approx(0.005)
+    assert r["better"] == pytest.approx(0.895)
+    # over the 199 pairs both solve: 20 ratios of 1 and 179 of 0.5
+    assert r["gmean_ratio"] == pytest.approx(np.exp((179 * np.log(0.5)) / 199))
+    filled = np.where(np.isnan(a), FAILED_DEG, a)
+    assert r["median_diff_deg"] == pytest.approx(np.median(filled) - np.median(b))
+    lo, hi = r["median_diff_ci95"]
+    assert lo < r["median_diff_deg"] < hi < 0  # clearly better: the interval excludes zero
+    same = paired_comparison(b, b + TIE_DEG / 2)  # within a tie: the same poses
+    assert same["tied"] == 1.0 and same["gmean_ratio"] == pytest.approx(1.0, abs=1e-2)
+    assert same["median_diff_ci95"][0] <= 0 <= same["median_diff_ci95"][1] + TIE_DEG
+    assert paired_comparison(np.full(3, np.nan), np.full(3, np.nan))["gmean_ratio"] is None
+    with pytest.raises(BenchmarkError):
+        paired_comparison(a, b[:10])
+
+
+def test_paired_rows_take_the_best_classical_solver_of_each_group_as_reference():
+    from epigraph_vo.apps.pair_benchmark import paired_rows, paired_table
+    errors = lambda e: PairErrors(dre=np.asarray(e, float), dte=np.zeros(len(e)),  # noqa: E731
+                                  ms=np.ones(len(e)), cpu_ms=np.ones(len(e)))
+    per_pair = {"d=1": {"magsac": errors([1.0, 2.0, 3.0]), "poselib": errors([0.5, 1.0, 1.5]),
+                        "ransac": errors([0.1, 0.1, 0.1]), "net": errors([0.4, 1.1, 1.4])},
+                "d=5": {"magsac": errors([1.0, 1.0, 1.0]), "poselib": errors([2.0, 2.0, 2.0]),
+                        "net": errors([1.0, 1.0, 1.0])}}
+    rows = [{"group": g, "method": m, **summarize(e)} for g, by in per_pair.items() for m, e in by.items()]
+    paired = {r["group"]: r for r in paired_rows(rows, per_pair)}
+    assert [r["method"] for r in paired_rows(rows, per_pair)] == ["net", "net"]  # not the classical rows
+    assert paired["d=1"]["reference"] == "poselib"  # RANSAC is not a reference, however good
+    assert paired["d=1"]["better"] == pytest.approx(2 / 3) and paired["d=1"]["worse"] == pytest.approx(1 / 3)
+    assert paired["d=5"]["reference"] == "magsac" and paired["d=5"]["tied"] == 1.0
+    assert "| d=5 | net | magsac | 0 / 100 / 0 | 1.000 |" in paired_table(list(paired.values()), "spacing")
+    assert paired_rows(rows, {"d=1": {"net": per_pair["d=1"]["net"]}}) == []  # no reference ran
+
+
+def test_bench_pairs_compares_the_network_with_the_best_classical_solver_pair_by_pair(capsys):
+    assert main(["bench-pairs", "--pairs", "3", "--outliers", "0.3", "--models",
+                 "magsac,poselib,gcn3gat/nullspace", "--json"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert any(line.startswith("| 0.3 | gcn3gat/nullspace | ") and line.count("/") >= 3 for line in out)
+    paired = json.loads(out[-1])["paired"]
+    assert len(paired) == 1 and paired[0]["method"] == "gcn3gat/nullspace"
+    assert paired[0]["reference"] in ("magsac", "poselib") and paired[0]["pairs"] == 3
+    assert paired[0]["better"] + paired[0]["tied"] + paired[0]["worse"] == pytest.approx(1.0)

@@ -24,6 +24,9 @@ AUC_THRESHOLDS_DEG = (5, 10, 20)
 FAILED_DEG = 180.0  # the error of a failed estimate
 CLASSICAL = ("ransac", "magsac", "poselib")  # OpenCV RANSAC, USAC_MAGSAC (MAGSAC++), PoseLib
 PRIOR = "straight-prior"  # the motion prior as a reference row (StraightPrior)
+REFERENCES = ("magsac", "poselib")  # "the best classical solver" is the better of these per group
+TIE_DEG = 1e-3  # two answers closer than this in max(DRE, DTE) are the same pose (a tie)
+BOOTSTRAP = 2000  # resamples of the pairs for the confidence interval of a difference of medians
 
 log = logging.getLogger(__name__)
 
@@ -137,12 +140,15 @@ def summarize(errors: PairErrors) -> dict:
 
 
 def run_benchmark(solvers: Mapping[str, object], groups: Mapping[str, Iterable[PairSample]],
-                  progress: Callable[[int], None] | None = None) -> list[dict]:
+                  progress: Callable[[int], None] | None = None,
+                  per_pair: dict | None = None) -> list[dict]:
     """Every solver on every pair of every group (e.g. one group per outlier ratio).
 
     Returns one row per (group, solver): ``{"group": ..., "method": ..., **summarize(...)}``.
     ``progress(1)`` is called after each pair (all solvers done on it). Each solver first solves
     the very first pair once untimed, so one-off set-up (torch, OpenCV) is not billed to a pair.
+    ``per_pair``: a dict to fill with ``{group: {solver: PairErrors}}``, for
+    :func:`paired_rows`.
     """
     rows, warm = [], False
     for group, samples in groups.items():
@@ -157,10 +163,70 @@ def run_benchmark(solvers: Mapping[str, object], groups: Mapping[str, Iterable[P
                 acc[name].append((*pose_errors(sample, est), ms, cpu_ms))
             if progress:
                 progress(1)
-        for name, per_pair in acc.items():
-            columns = np.array(per_pair, dtype=float).reshape(-1, 4).T
-            rows.append({"group": group, "method": name, **summarize(PairErrors(*columns))})
+        for name, per in acc.items():
+            errors = PairErrors(*np.array(per, dtype=float).reshape(-1, 4).T)
+            rows.append({"group": group, "method": name, **summarize(errors)})
+            if per_pair is not None:
+                per_pair.setdefault(group, {})[name] = errors
     return rows
+
+
+def paired_comparison(a: np.ndarray, b: np.ndarray, seed: int = 0) -> dict:
+    """Solver ``a`` against ``b`` on the same pairs, from their ``max(DRE, DTE) [M]`` (degrees;
+    NaN where one failed, scored :data:`FAILED_DEG`).
+
+    A median of a few hundred pairs moves by hundredths of a degree with the pairs drawn, so
+    "at most the other's median" needs its spread: ``better``, ``tied``, ``worse`` (fractions of
+    the pairs; a tie is within :data:`TIE_DEG`, the same pose), ``gmean_ratio`` (the geometric
+    mean of ``a / b`` over the pairs both solve, below 1 where ``a`` is the more precise; None
+    if none), ``median_diff_deg`` (``median(a) - median(b)``) and ``median_diff_ci95`` (its 95 %
+    interval over :data:`BOOTSTRAP` resamples of the pairs, the same resample for both)."""
+    fill = lambda x: np.where(np.isnan(x), FAILED_DEG, np.asarray(x, float))  # noqa: E731
+    a, b = fill(a), fill(b)
+    if len(a) != len(b) or len(a) == 0:
+        raise BenchmarkError(f"paired comparison of {len(a)} and {len(b)} pairs")
+    both = (a < SUCCESS_DEG) & (b < SUCCESS_DEG)
+    ratio = None
+    if both.any():
+        ratio = float(np.exp(np.mean(np.log(np.maximum(a[both], 1e-9) / np.maximum(b[both], 1e-9)))))
+    idx = np.random.default_rng(seed).integers(0, len(a), (BOOTSTRAP, len(a)))
+    diffs = np.median(a[idx], axis=1) - np.median(b[idx], axis=1)
+    return {"pairs": int(len(a)), "better": float(np.mean(a < b - TIE_DEG)),
+            "tied": float(np.mean(np.abs(a - b) <= TIE_DEG)), "worse": float(np.mean(a > b + TIE_DEG)),
+            "gmean_ratio": ratio,
+            "median_diff_deg": float(np.median(a) - np.median(b)),
+            "median_diff_ci95": [float(v) for v in np.quantile(diffs, [0.025, 0.975])]}
+
+
+def paired_rows(rows: list[dict], per_pair: dict) -> list[dict]:
+    """Every solver but the classical ones against the best classical solver of its group (of
+    :data:`REFERENCES`, the lower median ``max(DRE, DTE)``, then the higher success rate), pair
+    by pair (:func:`paired_comparison`); ``[]`` where no reference ran."""
+    out = []
+    for group, errors in per_pair.items():
+        summary = {r["method"]: r for r in rows if r["group"] == group}
+        refs = [m for m in REFERENCES if m in errors]
+        if not refs:
+            continue
+        ref = min(refs, key=lambda m: (summary[m]["median_max_deg"], -summary[m]["success_rate"]))
+        for name, e in errors.items():
+            if name not in CLASSICAL and name != PRIOR:
+                out.append({"group": group, "method": name, "reference": ref,
+                            **paired_comparison(e.pose_error, errors[ref].pose_error)})
+    return out
+
+
+def paired_table(paired: list[dict], group_label: str = "outliers") -> str:
+    """Rows of :func:`paired_rows` as a markdown table (percent, degrees)."""
+    lines = [f"| {group_label} | method | against | better / tied / worse (%) | geometric mean "
+             "ratio (both solved) | median difference (deg), 95 % interval |", "|" + "---|" * 6]
+    for r in paired:
+        lo, hi = r["median_diff_ci95"]
+        ratio = "-" if r["gmean_ratio"] is None else f"{r['gmean_ratio']:.3f}"
+        lines.append(f"| {r['group']} | {r['method']} | {r['reference']} | {100 * r['better']:.0f} / "
+                     f"{100 * r['tied']:.0f} / {100 * r['worse']:.0f} | {ratio} | "
+                     f"{r['median_diff_deg']:+.3f} [{lo:+.3f}, {hi:+.3f}] |")
+    return "\n".join(lines)
 
 
 def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
@@ -179,4 +245,5 @@ def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
 
 __all__ = ["BenchmarkError", "StraightPrior", "PRIOR", "network_models", "benchmark_names",
            "select_solvers", "PairErrors", "solve_timed", "pose_errors", "summarize",
-           "run_benchmark", "markdown_table", "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
+           "run_benchmark", "paired_comparison", "paired_rows", "paired_table", "markdown_table",
+           "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]

@@ -42,7 +42,8 @@ def run(args) -> int:
 
     from epigraph_vo import config
     from epigraph_vo.data.simulator import make_simulator
-    from epigraph_vo.apps.pair_benchmark import markdown_table, run_benchmark, select_solvers
+    from epigraph_vo.apps.pair_benchmark import (markdown_table, paired_rows, paired_table,
+                                                    run_benchmark, select_solvers)
 
     ratios = args.outliers
     cfg = config.load(args.config)
@@ -60,12 +61,17 @@ def run(args) -> int:
     log.info("%d pairs x %d ratios, %d matches each, seed %d; solvers: %s", args.pairs, len(ratios),
              sim_cfg.n_matches, args.seed, ", ".join(solvers))
     with tqdm(total=args.pairs * len(ratios), desc=NAME, unit="pair") as bar:
-        rows = run_benchmark(solvers, groups, progress=bar.update)
+        per_pair: dict = {}
+        rows = run_benchmark(solvers, groups, progress=bar.update, per_pair=per_pair)
+    paired = paired_rows(rows, per_pair)
     print(markdown_table(rows))
+    if paired:
+        print("\nPair by pair against the best classical solver of each ratio:\n")
+        print(paired_table(paired))
     if args.json:
         print(json.dumps({"seed": args.seed, "pairs": args.pairs, "outliers": ratios,
                           "n_matches": sim_cfg.n_matches, "mode": sim_cfg.mode,
-                          "sim": sim_overrides, "results": rows}))
+                          "sim": sim_overrides, "results": rows, "paired": paired}))
     return 0
 
 
