@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 import numpy as np
 
@@ -62,18 +63,24 @@ def main(argv=None) -> int:
 
     from epigraph_vo import config
     from epigraph_vo.data.pairs import gt_inliers, load_pairs
+    from epigraph_vo.errors import EpigraphError
     from epigraph_vo.solvers import make_solver
     from epigraph_vo.solvers.consensus import TRUSTED, sampson_px
     from epigraph_vo.geometry import mean_focal, normalize_points
 
     torch.set_num_threads(args.threads)
+    try:
+        pairs = load_pairs(args.pairs)
+    except EpigraphError as exc:
+        print(f"bench_inlier_weights: {exc}", file=sys.stderr)
+        return 2
     cfg = config.load(None)
     tau = config.TrainConfig().data.inlier_tau
     network = make_solver(dataclasses.replace(
         cfg, solver=dataclasses.replace(cfg.solver, method="network", model=args.model)))
     poselib = make_solver(cfg, "poselib")
     by_d: dict[int, list] = {}
-    for pair in load_pairs(args.pairs):
+    for pair in pairs:
         by_d.setdefault(int(pair.info.get("d", 0)), []).append(pair)
     rows = []
     with tqdm(total=sum(len(v[::args.stride]) for v in by_d.values()), desc="pairs", unit="pair") as bar:

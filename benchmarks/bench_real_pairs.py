@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -61,8 +62,14 @@ def main(argv=None) -> int:
     from epigraph_vo.apps.pair_benchmark import (markdown_table, paired_rows, paired_table,
                                                 run_benchmark, select_solvers)
 
+    from epigraph_vo.errors import EpigraphError
+
     torch.set_num_threads(args.threads)
-    groups = groups_by_spacing(load_pairs(args.pairs), args.stride)
+    try:
+        groups = groups_by_spacing(load_pairs(args.pairs), args.stride)
+    except EpigraphError as exc:
+        print(f"bench_real_pairs: {exc}", file=sys.stderr)
+        return 2
     solvers = select_solvers(config.load(None, config.parse_overrides(args.set)), args.models)
     with tqdm(total=sum(len(g) for g in groups.values()), desc="pairs", unit="pair") as bar:
         per_pair: dict = {}
