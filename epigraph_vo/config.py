@@ -495,7 +495,9 @@ class NetworkConfig:
                              choices=(6, 9, 15))
     inputs: str = param("residuals", "coordinates (the backbone sees every column) | residuals "
                         "(only x1_hat's position and the columns after [x1_hat; x2_hat]; E0 seeds "
-                        "the nullspace head)", choices=("coordinates", "residuals"))
+                        "the nullspace head) | fit (only the columns after [x1_hat; x2_hat]: each "
+                        "match's fit to E0 and E1 and its confidence; E0 seeds the nullspace head)",
+                        choices=("coordinates", "residuals", "fit"))
     hidden: int = param(64, "feature width of every layer", ge=1)
     gat_heads: int = param(4, "attention heads of the GAT layer (hidden must divide by it)", ge=1)
     context_tokens: int = param(8, "crossgraph: learned global tokens of the cross-attention", ge=1)
@@ -601,14 +603,16 @@ class TrainConfig:
                 return {"init": "empty for family: regressor (no fine-tuning of regressors)"}
             return {}
         if self.graph.node_features == "residuals":
-            if self.network.in_features != 15 or self.network.inputs != "residuals":
-                return {"network.in_features": "15, with network.inputs: residuals, for "
+            if self.network.in_features != 15 or self.network.inputs not in ("residuals", "fit"):
+                return {"network.in_features": "15, with network.inputs: residuals or fit, for "
                                                "graph.node_features: residuals"}
             return {}
         wanted = 9 if self.graph.extra_features else 6
         if self.network.in_features != wanted:
             return {"network.in_features": f"{wanted} with graph.extra_features: "
                                            f"{str(self.graph.extra_features).lower()}"}
+        if self.network.inputs != "coordinates":
+            return {"network.inputs": "coordinates, for graph.node_features: coordinates"}
         return {}
 
 

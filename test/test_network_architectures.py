@@ -125,3 +125,31 @@ def test_inference_fast_paths_give_the_training_numbers():
             slow = model(batch)
         for key in ("q", "t", "E", "weights"):
             torch.testing.assert_close(fast[key], slow[key].detach(), atol=1e-5, rtol=1e-4)
+
+
+def test_fit_inputs_leave_the_position_to_the_graph_edges():
+    """``inputs="fit"`` encodes only the columns after ``[x1_hat; x2_hat]``: moving the matches
+    (their coordinates) leaves every node's encoding as it is, where ``residuals`` reads the
+    image-1 position and changes."""
+    from epigraph_vo.network.layers import NodeEncoder
+    torch.manual_seed(0)
+    x = torch.randn(30, 15)
+    moved = x.clone()
+    moved[:, :6] += torch.randn(30, 6)
+    fit, residuals = NodeEncoder(15, 16, "fit").eval(), NodeEncoder(15, 16, "residuals").eval()
+    with torch.no_grad():
+        assert torch.equal(fit(x), fit(moved))
+        assert not torch.allclose(residuals(x), residuals(moved))
+    with pytest.raises(ValueError, match="in_features must be >= 6"):
+        PoseNetwork("gcn3gat", "nullspace", in_features=6, inputs="fit")
+
+
+def test_non_coordinate_inputs_need_the_residual_node_features():
+    from epigraph_vo import config
+    residual = {"node_features": "residuals", "e0_method": "poselib"}
+    ok = config.from_dict({"network": {"inputs": "fit", "in_features": 15}, "graph": residual},
+                          config.TrainConfig())
+    assert ok.network.inputs == "fit"
+    with pytest.raises(config.ConfigError, match="network.inputs: expected coordinates"):
+        config.from_dict({"network": {"inputs": "fit", "in_features": 6},
+                          "graph": {"node_features": "coordinates"}}, config.TrainConfig())

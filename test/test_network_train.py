@@ -139,8 +139,20 @@ def test_residual_inputs_train_and_a_graph_cache_is_reused(tmp_path):
     stored = list(cache.glob("graphs_*.pt"))
     assert len(stored) == 1
     stamp = stored[0].stat().st_mtime_ns
-    other = config.from_dict({"network": {"architecture": "gin_sumpool"}}, cfg)
+    # another architecture that reads only the fit columns (inputs: fit) trains on the same graphs
+    other = config.from_dict({"network": {"architecture": "gin_sumpool", "inputs": "fit"}}, cfg)
     train(other, tmp_path / "b")
     assert [p.stat().st_mtime_ns for p in cache.glob("graphs_*.pt")] == [stamp]
+    assert load_network(tmp_path / "a" / "best.pt")[0].inputs == "residuals"
     model, _ = load_network(tmp_path / "b" / "best.pt")
-    assert model.inputs == "residuals"
+    assert model.inputs == "fit"
+    # and a solver runs it on the residual graph it was trained on
+    import dataclasses
+    from epigraph_vo.data.simulator import make_simulator
+    from epigraph_vo.solvers import make_solver
+    run = config.load(None)
+    run = dataclasses.replace(run, solver=dataclasses.replace(
+        run.solver, method="network", model=f"{tmp_path / 'b' / 'best.pt'}/nullspace"))
+    pair = make_simulator(config.SimulatorConfig(n_matches=200)).pair(1234, 0, outlier_ratio=0.3)
+    est = make_solver(run).solve(pair.matches, pair.K0, pair.K1)
+    assert est.R.shape == (3, 3) and len(est.inliers) == 200

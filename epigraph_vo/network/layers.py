@@ -31,15 +31,22 @@ class NodeEncoder(nn.Module):
     single cue for inliers on the motion seen in training). ``inputs="residuals"``: only the
     image-1 position ``x1_hat[:2]`` and the motion-free columns after ``[x1_hat; x2_hat]``
     (:mod:`epigraph_vo.graph.residuals`): nothing the encoder sees moves with the motion.
+    ``inputs="fit"``: only those columns, each match's fit to its pair's hypotheses and its
+    confidence; the position builds the graph's edges and nothing else. Where a match lies is a
+    prior of the training scenes: on real highway pairs 10 frames apart the position-reading
+    weights distrusted a third of the true inliers, most of them right of the image centre
+    (docs/BENCHMARKS.md).
     """
 
     def __init__(self, in_features: int, hidden: int, inputs: str = "coordinates"):
         super().__init__()
         self.inputs = inputs
-        width = in_features + 2 if inputs == "coordinates" else in_features - 4
+        width = {"coordinates": in_features + 2, "residuals": in_features - 4, "fit": in_features - 6}[inputs]
         self.net = mlp([width, hidden, hidden], last_activation=True)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.inputs == "fit":
+            return self.net(x[:, 6:])
         if self.inputs == "residuals":
             return self.net(torch.cat([x[:, 0:2], x[:, 6:]], dim=-1))
         flow = x[:, 3:5] - x[:, 0:2]

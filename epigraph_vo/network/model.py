@@ -8,7 +8,9 @@ from epigraph_vo.network.architectures import make_backbone
 from epigraph_vo.network.heads import NullspaceHead, RegressionHead
 
 HEADS = ("regression", "nullspace")
-INPUTS = ("coordinates", "residuals")
+INPUTS = ("coordinates", "residuals", "fit")
+# the graph's node features each kind of inputs reads (graph.node_features)
+NODE_FEATURES_OF = {"coordinates": "coordinates", "residuals": "residuals", "fit": "residuals"}
 
 
 class PoseNetwork(nn.Module):
@@ -27,7 +29,7 @@ class PoseNetwork(nn.Module):
             raise ValueError(f"unknown head '{head}' (known: {', '.join(HEADS)})")
         if inputs not in INPUTS:
             raise ValueError(f"unknown network inputs '{inputs}' (known: {', '.join(INPUTS)})")
-        if in_features < (7 if inputs == "residuals" else 6):
+        if in_features < (6 if inputs == "coordinates" else 7):
             raise ValueError(f"in_features must be >= 6 ([x1_hat; x2_hat]) and hold features "
                              f"beyond them for inputs '{inputs}', got {in_features}")
         self.architecture, self.head, self.in_features = architecture, head, in_features
@@ -46,7 +48,7 @@ class PoseNetwork(nn.Module):
              ``x[:, 3:6]`` is ``x2_hat`` (normalized homogeneous), further columns are extras.
           edge_index: ``[2, E]`` long (k-NN in image 1); edge_weight: ``[E]`` float or absent.
           batch: ``[M]`` long graph id of each node (absent for a single graph).
-          E0: ``[B, 3, 3]`` the graphs' initial essential matrices (``inputs="residuals"``: they
+          E0: ``[B, 3, 3]`` the graphs' initial essential matrices (``inputs`` other than coordinates: they
           seed the nullspace head's first pass instead of the regression head's ``E``).
         Outputs:
           q: ``[B, 4]`` unit quaternion ``(w, x, y, z)``, ``w >= 0``, of ``R`` (``X_2 = R X_1 + t``).
@@ -65,7 +67,7 @@ class PoseNetwork(nn.Module):
         h, g = self.backbone(x, data.edge_index, edge_weight, batch, num_graphs)
         out = self.regression(g)
         if self.nullspace is not None and nullspace:
-            coarse = data.E0.to(out["E"].dtype) if self.inputs == "residuals" else out["E"]
+            coarse = out["E"] if self.inputs == "coordinates" else data.E0.to(out["E"].dtype)
             out.update(self.nullspace(h, g, x, batch, coarse))
             out["weights"] = torch.sigmoid(out["logit_iters"][-1])
         return out

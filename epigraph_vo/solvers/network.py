@@ -308,11 +308,12 @@ def checked_graph(graph_cfg, ckpt: dict, path):
     import dataclasses
 
     from epigraph_vo.graph.nodes import feature_width
+    from epigraph_vo.network.model import NODE_FEATURES_OF
 
     net = ckpt["network"]
     trained = dict(ckpt.get("train", {}).get("graph", {}))
     inputs = net.get("inputs", "coordinates")
-    if (graph_cfg.node_features, feature_width(graph_cfg)) != (inputs, net["in_features"]):
+    if (graph_cfg.node_features, feature_width(graph_cfg)) != (NODE_FEATURES_OF[inputs], net["in_features"]):
         raise NetworkSolverError(
             f"{path}: the network reads {net['in_features']} {inputs} node features; this config "
             f"builds {feature_width(graph_cfg)} (graph.node_features: {graph_cfg.node_features}, "
