@@ -30,7 +30,7 @@ network:  # the network (stored in the checkpoint)
   architecture: gcn3gat  # gat2gcn | gcn3gat | gin_sumpool | crossgraph
   head: nullspace  # regression (the paper's q, t MLPs) | nullspace (weighted 8-point)
   in_features: 15  # node feature width: 6 = [x1_hat; x2_hat]; 9 with graph.extra_features; 15 with graph.node_features: residuals
-  inputs: residuals  # coordinates (the backbone sees every column) | residuals (only x1_hat's position and the columns after [x1_hat; x2_hat]; E0 seeds the nullspace head)
+  inputs: residuals  # coordinates (the backbone sees every column) | residuals (only x1_hat's position and the columns after [x1_hat; x2_hat]; E0 seeds the nullspace head) | fit (only the columns after [x1_hat; x2_hat]: each match's fit to E0 and E1 and its confidence; E0 seeds the nullspace head)
   hidden: 64  # feature width of every layer
   gat_heads: 4  # attention heads of the GAT layer (hidden must divide by it)
   context_tokens: 8  # crossgraph: learned global tokens of the cross-attention
@@ -43,7 +43,7 @@ graph:  # the epipolar graph it is trained on
   tau: 1.0  # Sampson threshold (normalized units^2) that keeps a node; 1 keeps every match, as the shipped models do (the paper's 1e-4 prunes: docs/NETWORK.md)
   e0_method: poselib  # eight_point (top-confidence matches) | ransac (short RANSAC) | poselib (LO-RANSAC, and E1 on the rest)
   e0_top: 64  # eight_point: number of highest-confidence matches used
-  e0_iterations: 5000  # ransac: hypotheses drawn for E0; poselib: its iteration cap
+  e0_iterations: 5000  # ransac: hypotheses drawn for E0; poselib: the cap of E0's and E1's LO-RANSAC (the shipped models trained at 5000; 1000 halves the graph's time for the same poses: docs/BENCHMARKS.md)
   min_nodes: 16  # fewer nodes after pruning triggers the documented fallback
   extra_features: false  # coordinates: append confidence and flow to the 6-D node features
   radius_max_neighbors: 32  # radius variant: cap on neighbours per node (bounds memory)
