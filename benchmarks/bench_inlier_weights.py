@@ -62,6 +62,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from epigraph_vo import config
+    from epigraph_vo.apps.pair_benchmark import pairs_by_spacing
     from epigraph_vo.data.pairs import gt_inliers, load_pairs
     from epigraph_vo.errors import EpigraphError
     from epigraph_vo.solvers import make_solver
@@ -79,14 +80,12 @@ def main(argv=None) -> int:
     network = make_solver(dataclasses.replace(
         cfg, solver=dataclasses.replace(cfg.solver, method="network", model=args.model)))
     poselib = make_solver(cfg, "poselib")
-    by_d: dict[int, list] = {}
-    for pair in pairs:
-        by_d.setdefault(int(pair.info.get("d", 0)), []).append(pair)
+    by_d = pairs_by_spacing(pairs, args.stride)
     rows = []
-    with tqdm(total=sum(len(v[::args.stride]) for v in by_d.values()), desc="pairs", unit="pair") as bar:
-        for d in sorted(by_d):
+    with tqdm(total=sum(len(v) for v in by_d.values()), desc="pairs", unit="pair") as bar:
+        for d, group in by_d.items():
             aucs, labels, trusted, classical = [], [], [], []
-            for pair in by_d[d][::max(1, args.stride)]:
+            for pair in group:
                 truth = gt_inliers(pair, tau)
                 w = network.inlier_weights(pair.matches, pair.K0, pair.K1)
                 est = poselib.solve(pair.matches, pair.K0, pair.K1)

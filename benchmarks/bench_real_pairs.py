@@ -34,10 +34,9 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def groups_by_spacing(pairs: list, stride: int) -> dict[str, list]:
     """``{"d=N": pairs}`` in increasing ``N`` (``info["d"]``, frames apart), every stride-th."""
-    by_d: dict[int, list] = {}
-    for pair in pairs:
-        by_d.setdefault(int(pair.info.get("d", 0)), []).append(pair)
-    return {f"d={d}": by_d[d][::max(1, stride)] for d in sorted(by_d)}
+    from epigraph_vo.apps.pair_benchmark import pairs_by_spacing
+
+    return {f"d={d}": group for d, group in pairs_by_spacing(pairs, stride).items()}
 
 
 def condensed(rows: list[dict]) -> str:

@@ -111,6 +111,15 @@ def solve_timed(solver, sample: PairSample):
     return est, 1000.0 * (time.perf_counter() - wall), 1000.0 * (time.process_time() - cpu)
 
 
+def pairs_by_spacing(pairs: Iterable[PairSample], stride: int = 1) -> dict[int, list[PairSample]]:
+    """Cached real pairs grouped by ``info["d"]`` (frames apart), in increasing ``d``, every
+    ``stride``-th pair of each group (a stride below 1 keeps every pair)."""
+    by_d: dict[int, list] = {}
+    for pair in pairs:
+        by_d.setdefault(int(pair.info.get("d", 0)), []).append(pair)
+    return {d: by_d[d][::max(1, stride)] for d in sorted(by_d)}
+
+
 def pose_errors(sample: PairSample, est) -> tuple[float, float]:
     """``(DRE, DTE)`` in degrees of a ``PoseEstimate`` against the truth (NaN if it failed)."""
     if not est.ok or not np.all(np.isfinite(est.R)) or not np.all(np.isfinite(est.t)):
@@ -244,6 +253,6 @@ def markdown_table(rows: list[dict], group_label: str = "outliers") -> str:
 
 
 __all__ = ["BenchmarkError", "StraightPrior", "PRIOR", "network_models", "benchmark_names",
-           "select_solvers", "PairErrors", "solve_timed", "pose_errors", "summarize",
+           "select_solvers", "PairErrors", "solve_timed", "pairs_by_spacing", "pose_errors", "summarize",
            "run_benchmark", "paired_comparison", "paired_rows", "paired_table", "markdown_table",
            "SUCCESS_DEG", "AUC_THRESHOLDS_DEG", "FAILED_DEG"]
