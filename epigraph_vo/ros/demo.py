@@ -72,6 +72,14 @@ def record_while_playing(bag: Path, rate: float, n_images: int, topic: str = "od
     return received
 
 
+def tail(path: Path, lines: int = 40) -> str:
+    """The last ``lines`` lines of a text file ('' when it cannot be read)."""
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
+
+
 def odometry_to_camera_poses(messages, base_to_camera) -> tuple[np.ndarray, np.ndarray]:
     """Stamps and ``T_odom_cam`` from the node's base-frame odometry (its extrinsic undone)."""
     from epigraph_vo.geometry import invert
@@ -117,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         code = stop(node)
     print(f"demo: received {len(received)}/{n_images} odometry messages; vo_node exited with {code}")
+    if code != 0:  # what went wrong, where a CI log shows it (the log file may not outlive the run)
+        print(f"demo: the end of {out / 'vo_node.log'}:\n{tail(out / 'vo_node.log')}", file=sys.stderr)
     if len(received) < 2:
         print(f"demo: error: too few odometry messages; see {out / 'vo_node.log'}", file=sys.stderr)
         return 1

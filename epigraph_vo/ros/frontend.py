@@ -190,6 +190,8 @@ class Frontend:
             try:
                 self._process_one(frame, msg)
             except Exception as exc:  # noqa: BLE001 - the node must outlive any single frame
+                if not self.node.context.ok():  # a stop request invalidated the publishers
+                    return
                 self.log.error(f"frame dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=PERIOD_S)
 
     def _process_one(self, frame: Frame, msg: Image) -> None:
