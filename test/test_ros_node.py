@@ -1,7 +1,7 @@
 """vo_node over the real middleware (rclpy + Fast DDS): a subprocess node, a test peer.
 
 One node serves the whole module, in the order a robot would meet things: images before any
-CameraInfo, images in an unsupported encoding, the sample bag's images, a burst of black frames,
+CameraInfo, images in an unsupported encoding or with no pixels, the sample bag's images, a burst of black frames,
 and a reset. The node must survive all of it and keep publishing.
 """
 
@@ -56,6 +56,17 @@ def test_images_before_camera_info_wait_and_bad_encodings_are_skipped(node_and_p
     peer.spin_for(1.0)
     assert proc.poll() is None and len(peer.odom) == 1
     assert "encoding 'mono16'" in log.read_text()
+    # images with no pixels: OpenCV asserted on the colour ones in the subscription callback,
+    # which ended the node
+    from sensor_msgs.msg import Image
+    for encoding, h in (("bgr8", 0), ("rgb8", 2), ("mono8", 0)):
+        empty = Image(encoding=encoding, height=h, width=0, step=0)
+        empty.header.stamp = peer.stamp(f.stamp + 1.0)
+        peer.image_pub.publish(empty)
+        peer.spin_for(0.2)
+    peer.spin_for(1.0)
+    assert proc.poll() is None and len(peer.odom) == 1, log.read_text()  # (their warning is
+    # throttled behind the mono16 one: test_image_msg.py checks its text)
     peer.odom.clear()
 
 

@@ -23,6 +23,8 @@ def decode_image(msg) -> np.ndarray:
     if channels is None:
         raise ImageMessageError(f"image encoding {msg.encoding!r} is not supported (use {', '.join(CHANNELS)})")
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if h <= 0 or w <= 0:  # OpenCV's colour conversion would assert on it, in the caller's thread
+        raise ImageMessageError(f"a {w}x{h} {msg.encoding} image has no pixels")
     data = np.asarray(msg.data, np.uint8)
     if step < w * channels or data.size < h * step:
         raise ImageMessageError(f"a {w}x{h} {msg.encoding} image has step {step} and {data.size} bytes")

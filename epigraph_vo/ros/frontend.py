@@ -87,13 +87,14 @@ class Frontend:
         self._last_report = self.stats.snapshot()
         qos = image_qos(ros)
         self._subscriptions = [
-            self.node.create_subscription(Image, ros.image_topic, self._on_image, qos),
-            self.node.create_subscription(CameraInfo, ros.camera_info_topic, self._on_camera_info, qos),
+            self.node.create_subscription(Image, ros.image_topic, self._guarded(self._on_image), qos),
+            self.node.create_subscription(CameraInfo, ros.camera_info_topic,
+                                          self._guarded(self._on_camera_info), qos),
         ]
         if ros.speed_topic:  # wheel odometry or GNSS: the `external` scale policy's speed
             self._subscriptions.append(self.node.create_subscription(Odometry, ros.speed_topic,
-                                                                     self._on_speed, 10))
-        self._timer = self.node.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+                                                                     self._guarded(self._on_speed), 10))
+        self._timer = self.node.create_timer(DIAGNOSTICS_PERIOD_S, self._guarded(self._publish_diagnostics))
 
     def deactivate(self) -> None:
         """Stop taking and processing images; the core and the trajectory stay as they are."""
@@ -172,15 +173,36 @@ class Frontend:
             self.vo.scale.set_external_speed(speed)
 
     def _on_reset(self, request, response):
-        with self._lock:
-            self.vo.reset()
-            self.outputs.reset()
-        if self._worker is not None:
-            self._worker.clear()
+        try:
+            with self._lock:
+                self.vo.reset()
+                self.outputs.reset()
+            if self._worker is not None:
+                self._worker.clear()
+        except Exception as exc:  # noqa: BLE001 - the caller gets the failure, the node goes on
+            response.success, response.message = False, f"reset failed: {type(exc).__name__}: {exc}"
+            self.log.error(response.message)
+            return response
         response.success = True
         response.message = "odometry reset: the next image starts a new trajectory at the origin"
         self.log.info(response.message)
         return response
+
+    def _guarded(self, callback):
+        """``callback`` for the executor, with an unexpected exception logged (throttled) instead
+        of raised: rclpy re-raises a callback's exception out of ``spin``, which ends the node, and
+        a robot's odometry must outlive one message it did not foresee (as the frame worker does).
+        Once a stop request has shut the context down, the exception ends the spin (``run``)."""
+        def guarded(*args):
+            try:
+                return callback(*args)
+            except Exception as exc:  # noqa: BLE001
+                if not self.node.context.ok():
+                    raise
+                self.log.error(f"{callback.__name__} failed, the node goes on: {type(exc).__name__}: {exc}",
+                               throttle_duration_sec=PERIOD_S)
+                return None
+        return guarded
 
     # -- worker --------------------------------------------------------------------------------
 
