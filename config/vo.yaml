@@ -79,7 +79,8 @@
       overlap: false  # replay: describe frame k+1 on a second thread while frame k is solved (the same poses)
     ros:  # the ROS 2 node
       image_topic: camera/image_raw  # sensor_msgs/Image in (mono8, bgr8, rgb8)
-      camera_info_topic: camera/camera_info  # sensor_msgs/CameraInfo in (its K is used)
+      camera_info_topic: camera/camera_info  # sensor_msgs/CameraInfo in (K, and the distortion with P)
+      undistort: true  # remove the lens distortion camera_info gives (plumb_bob, rational_polynomial, equidistant) before matching, as image_proc does; false: the images are rectified already
       odom_topic: odom  # nav_msgs/Odometry out, one per processed image
       path_topic: path  # nav_msgs/Path out, the trajectory so far
       odom_frame: odom  # frame of the published poses (REP-105)

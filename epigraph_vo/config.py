@@ -329,8 +329,11 @@ class RosConfig:
 
     image_topic: str = param("camera/image_raw", "sensor_msgs/Image in (mono8, bgr8, rgb8)",
                              check=_name)
-    camera_info_topic: str = param("camera/camera_info", "sensor_msgs/CameraInfo in (its K is used)",
+    camera_info_topic: str = param("camera/camera_info", "sensor_msgs/CameraInfo in (K, and the distortion with P)",
                                    check=_name)
+    undistort: bool = param(True, "remove the lens distortion camera_info gives (plumb_bob, "
+                            "rational_polynomial, equidistant) before matching, as image_proc does; "
+                            "false: the images are rectified already")
     odom_topic: str = param("odom", "nav_msgs/Odometry out, one per processed image", check=_name)
     path_topic: str = param("path", "nav_msgs/Path out, the trajectory so far", check=_name)
     odom_frame: str = param("odom", "frame of the published poses (REP-105)", check=_name)

@@ -1,0 +1,59 @@
+"""vo_node on a camera's ``image_raw``: a CameraInfo with lens distortion is undistorted before
+matching (ros.undistort), and an image whose size is not camera_info's is skipped with a warning,
+the node going on. Over real DDS, the sample bag's frames seen through a barrel-distorting lens."""
+import numpy as np
+import pytest
+
+from epigraph_vo.data.undistortion import through_lens
+from ros_harness import node_session
+
+D = [-0.2, 0.05, 0.0, 0.0, 0.0]  # plumb_bob: 25-40 px of barrel at the sample frames' corners
+N_FRAMES = 30
+
+
+@pytest.fixture(scope="module")
+def distorted_frames():
+    from pathlib import Path
+
+    from epigraph_vo.data.bag import BagSequence
+
+    frames = BagSequence(Path(__file__).resolve().parents[1] / "bags" / "sample_street")
+    return [f._replace(image=through_lens(f.image, f.K, D)) for _, f in zip(range(N_FRAMES), frames)]
+
+
+def test_a_distorted_camera_is_undistorted_and_a_wrong_size_image_is_skipped(tmp_path, distorted_frames):
+    from pathlib import Path
+
+    from epigraph_vo.data.bag import read_ground_truth
+
+    truth_stamps, truth_poses = read_ground_truth(Path(__file__).resolve().parents[1] / "bags" / "sample_street")
+    log = tmp_path / "vo_node.log"
+    with node_session(log, ["ros.processing_policy:=every_frame", "solver.method:=magsac"]) as (proc, peer, _):
+        assert peer.wait_for_node(60.0), log.read_text()
+        for f in distorted_frames:
+            stamp = peer.stamp(f.stamp)
+            info = peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], stamp)
+            info.distortion_model, info.d = "plumb_bob", D
+            info.p = np.hstack([f.K, np.zeros((3, 1))]).reshape(-1).tolist()
+            peer.info_pub.publish(info)
+            peer.image_pub.publish(peer.image(f.image, stamp))
+            peer.spin_for(0.1)
+        assert peer.wait_for(lambda: len(peer.odom) >= 0.9 * N_FRAMES, timeout=60.0), log.read_text()
+        peer.wait_for(lambda: len(peer.odom) == N_FRAMES, timeout=10.0)  # the last ones in hand
+        peer.spin_for(1.0)
+        text = log.read_text()
+        assert "undistorting 640x192 images (plumb_bob" in text, text
+        # the track heads where the true one does (the odometry's frame: the first camera's)
+        p = peer.odom[-1].pose.pose.position
+        stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in peer.odom]
+        T0, T1 = (truth_poses[np.argmin(np.abs(truth_stamps - t))] for t in (stamps[0], stamps[-1]))
+        true = (np.linalg.inv(T0) @ T1)[:3, 3]
+        estimated = np.array([p.x, p.y, p.z])
+        cos = true @ estimated / (np.linalg.norm(true) * np.linalg.norm(estimated))
+        assert np.degrees(np.arccos(min(cos, 1.0))) < 5.0, (true, estimated)
+        count = len(peer.odom)
+        last = distorted_frames[-1]
+        peer.image_pub.publish(peer.image(last.image[:96, :320].copy(), peer.stamp(last.stamp + 0.1)))
+        peer.spin_for(1.5)
+        assert proc.poll() is None and len(peer.odom) == count
+        assert "image skipped: it is 320x96, camera_info is for 640x192" in log.read_text()
