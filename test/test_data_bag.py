@@ -133,3 +133,24 @@ def test_odometry_bag_holds_the_base_frame_pose(tmp_path):
         msg = reader.deserialize(raw, conn.msgtype)
     assert (msg.header.frame_id, msg.child_frame_id) == (ros.odom_frame, ros.child_frame)
     assert msg.pose.covariance[0] == pytest.approx(0.01)
+
+
+def test_a_bag_recorded_through_a_lens_reads_back_undistorted(tmp_path):
+    """A bag whose CameraInfo carries the lens's plumb_bob d gives the frames vo_node would see
+    (ros.undistort): near the pinhole frames, where the raw ones are far from them."""
+    from epigraph_vo.data.bag import write_camera_bag
+    from epigraph_vo.data.undistortion import through_lens
+
+    street = StreetSequence(3, seed=11, width=320, height=96)
+    pinhole = list(street)
+    d = [-0.3, 0.1, 0.0, 0.0, 0.0]
+    raw = [f._replace(image=through_lens(f.image, f.K, d)) for f in pinhole]
+    write_camera_bag(tmp_path / "lens", raw, progress=False, distortion=d)
+    frames = list(BagSequence(tmp_path / "lens"))
+    as_recorded = list(BagSequence(tmp_path / "lens", undistort=False))
+    inner = (slice(10, -10), slice(20, -20))  # the corners the remap leaves black
+    for f, g, r in zip(frames, pinhole, as_recorded):
+        assert np.allclose(f.K, g.K)
+        undistorted_err = np.abs(f.image[inner].astype(float) - g.image[inner]).mean()
+        raw_err = np.abs(r.image[inner].astype(float) - g.image[inner]).mean()
+        assert undistorted_err < 0.25 * raw_err, (undistorted_err, raw_err)

@@ -63,7 +63,8 @@ def load_sequence(path: str, cfg, fmt: str | None = None, K=None):
 def _load_bag(p, cfg, K):
     from epigraph_vo.data.bag import BagError, BagSequence, read_ground_truth
 
-    frames = BagSequence(p, image_topic=cfg.ros.image_topic, camera_info_topic=cfg.ros.camera_info_topic, K=K)
+    frames = BagSequence(p, image_topic=cfg.ros.image_topic, camera_info_topic=cfg.ros.camera_info_topic, K=K,
+                         undistort=cfg.ros.undistort)
     try:
         return frames, read_ground_truth(p)
     except BagError:

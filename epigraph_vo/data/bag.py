@@ -15,6 +15,7 @@ Bags are written under a temporary name and renamed when complete.
 """
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -24,8 +25,11 @@ import numpy as np
 from epigraph_vo.config import RosConfig
 from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.image_msg import ImageMessageError, decode_image
+from epigraph_vo.data.undistortion import UndistortionError
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.files import atomic_path
+
+log = logging.getLogger(__name__)
 
 IMAGE_TOPIC = RosConfig().image_topic
 COMPRESSED_SUFFIX = "/compressed"  # image_transport's name for the compressed twin of a topic
@@ -92,11 +96,12 @@ class _Messages:
         return self.T[COMPRESSED_IMAGE](header=self.header(stamp_ns, CAMERA_FRAME), format="mono8; png compressed",
                                         data=png.reshape(-1))
 
-    def camera_info(self, stamp_ns: int, K: np.ndarray, shape: tuple[int, int]):
+    def camera_info(self, stamp_ns: int, K: np.ndarray, shape: tuple[int, int], d=()):
+        """d: a plumb_bob lens distortion (k1 k2 p1 p2 k3) the images were recorded with (none: zeros)."""
         roi = self.T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
         P = np.hstack([np.asarray(K, float), np.zeros((3, 1))])
         return self.T[CAMERA_INFO](header=self.header(stamp_ns, CAMERA_FRAME), height=shape[0], width=shape[1],
-                                   distortion_model="plumb_bob", d=np.zeros(5), k=np.asarray(K, float).reshape(-1),
+                                   distortion_model="plumb_bob", d=np.asarray(d, float) if len(d) else np.zeros(5), k=np.asarray(K, float).reshape(-1),
                                    r=np.eye(3).reshape(-1), p=P.reshape(-1), binning_x=0, binning_y=0, roi=roi)
 
     def pose(self, fields):
@@ -140,12 +145,13 @@ def _writer(path: Path, storage: str):
 
 def write_camera_bag(out: str | os.PathLike, frames: Iterable[Frame], poses: np.ndarray | None = None,
                      storage: str = "mcap", compressed: bool = False, progress: bool = True,
-                     overwrite: bool = False) -> Path:
+                     overwrite: bool = False, distortion=()) -> Path:
     """Write ``frames`` (and ground-truth ``T_w_c [N, 4, 4]`` at the same images) as a bag at ``out``.
 
     Frame stamps get ``EPOCH_OFFSET_S`` added unless the first is a Unix time. ``out`` appears
     only when the bag is complete; an existing folder there is replaced (once the new bag is
-    complete) only with ``overwrite``. Poses must be finite. Returns ``out``.
+    complete) only with ``overwrite``. Poses must be finite. ``distortion``: the plumb_bob ``d``
+    of the lens the images were recorded with, for the CameraInfo (none: rectified). Returns ``out``.
     """
     from tqdm import tqdm
 
@@ -168,7 +174,7 @@ def write_camera_bag(out: str | os.PathLike, frames: Iterable[Frame], poses: np.
             ns = _ns(frame.stamp + offset)
             msg = make.compressed(ns, frame.image) if compressed else make.image(ns, frame.image)
             writer.write(image_conn, ns, ts.serialize_cdr(msg, image_conn.msgtype))
-            writer.write(info_conn, ns, ts.serialize_cdr(make.camera_info(ns, frame.K, frame.image.shape), CAMERA_INFO))
+            writer.write(info_conn, ns, ts.serialize_cdr(make.camera_info(ns, frame.K, frame.image.shape, distortion), CAMERA_INFO))
             if gt_conn is not None:
                 gt = make.ground_truth(ns, poses[i])
                 writer.write(gt_conn, ns, ts.serialize_cdr(gt, ODOMETRY))
@@ -263,16 +269,23 @@ class BagSequence:
 
     image_topic: a sensor_msgs/Image topic, or its ``/compressed`` CompressedImage twin (tried
     when the raw topic is absent). K comes from the first message on ``camera_info_topic`` unless
-    given. ``len()`` is the number of image messages.
+    given; where that CameraInfo has a lens distortion and ``undistort`` is set, the images are
+    undistorted as vo_node undistorts them (``ros.undistort``) and K is its ``P``. ``len()`` is the
+    number of image messages.
     """
 
     def __init__(self, path: str | os.PathLike, image_topic: str = IMAGE_TOPIC,
-                 camera_info_topic: str = CAMERA_INFO_TOPIC, K: np.ndarray | None = None):
+                 camera_info_topic: str = CAMERA_INFO_TOPIC, K: np.ndarray | None = None,
+                 undistort: bool = True):
         self.path = Path(path)
+        self.undistortion = None
         reader = _open(self.path)
         try:
             self.image_topic, self.image_type, self._count = self._find_images(reader, image_topic)
-            self.K = np.asarray(K, float).reshape(3, 3) if K is not None else self._read_K(reader, camera_info_topic)
+            if K is not None:
+                self.K = np.asarray(K, float).reshape(3, 3)
+            else:
+                self.K, self.undistortion = self._read_camera(reader, camera_info_topic, undistort)
         finally:
             reader.close()
 
@@ -285,13 +298,28 @@ class BagSequence:
         raise BagError(f"{self.path}: no image topic '{wanted[0]}' or '{wanted[1]}'; "
                        f"topics present: {_topics_present(reader)}")
 
-    def _read_K(self, reader, topic: str) -> np.ndarray:
+    def _read_camera(self, reader, topic: str, undistort: bool):
+        """K of the first usable CameraInfo, and the undistortion its distortion asks for (or None)."""
+        from epigraph_vo.data.undistortion import Undistortion, camera_model, is_distorted
+
         conns = [c for c in reader.connections if c.topic.lstrip("/") == topic.lstrip("/")]
         # an empty connection list would mean "every topic" to rosbags
         for conn, _, raw in reader.messages(connections=conns) if conns else ():
-            K = np.asarray(reader.deserialize(raw, conn.msgtype).k, float).reshape(3, 3)
-            if K[0, 0] > 0 and K[1, 1] > 0:
-                return K
+            msg = reader.deserialize(raw, conn.msgtype)
+            K = np.asarray(msg.k, float).reshape(3, 3)
+            if not (K[0, 0] > 0 and K[1, 1] > 0):
+                continue
+            camera = camera_model(msg)
+            if not (undistort and is_distorted(camera)):
+                return K, None
+            try:
+                undistortion = Undistortion(camera)
+            except UndistortionError as exc:
+                log.warning("%s: images used as they are, distorted: %s", self.path, exc)
+                return K, None
+            log.info("%s: undistorting the images (%s); their intrinsics are camera_info's P", self.path,
+                     camera.model)
+            return undistortion.K, undistortion
         raise BagError(f"{self.path}: no usable CameraInfo on '{topic}' (pass the intrinsics instead); "
                        f"topics present: {_topics_present(reader)}")
 
@@ -306,7 +334,9 @@ class BagSequence:
                 msg = reader.deserialize(raw, conn.msgtype)
                 try:
                     image = _decode_image(msg, conn.msgtype)
-                except BagError as exc:
+                    if self.undistortion is not None:
+                        image = self.undistortion(image)
+                except (BagError, UndistortionError) as exc:
                     raise BagError(f"{self.path}: {self.image_topic} at t={_stamp(msg):.6f}: {exc}") from None
                 yield Frame(stamp=_stamp(msg), image=image, K=self.K.copy())
         finally:
