@@ -78,8 +78,9 @@
       max_gap_s: 1.0  # a longer gap between stamps is a break: nothing is extrapolated over it, the frame after it is lost and starts a new keyframe
       overlap: false  # replay: describe frame k+1 on a second thread while frame k is solved (the same poses)
     ros:  # the ROS 2 node
-      image_topic: camera/image_raw  # sensor_msgs/Image in (mono8, bgr8, rgb8)
+      image_topic: camera/image_raw  # sensor_msgs/Image in (grey, colour, Bayer, yuv422: data/image_msg.py)
       camera_info_topic: camera/camera_info  # sensor_msgs/CameraInfo in (K, and the distortion with P)
+      image_transport: raw  # raw: sensor_msgs/Image on image_topic | compressed: sensor_msgs/CompressedImage (jpeg, png) on image_topic + '/compressed', as image_transport names it
       undistort: true  # remove the lens distortion camera_info gives (plumb_bob, rational_polynomial, equidistant) before matching, as image_proc does; false: the images are rectified already
       odom_topic: odom  # nav_msgs/Odometry out, one per processed image
       path_topic: path  # nav_msgs/Path out, the trajectory so far

@@ -327,10 +327,13 @@ class OdometryConfig:
 class RosConfig:
     """The ROS 2 node's topics, frames and queueing (epigraph_vo.ros)."""
 
-    image_topic: str = param("camera/image_raw", "sensor_msgs/Image in (mono8, bgr8, rgb8)",
+    image_topic: str = param("camera/image_raw", "sensor_msgs/Image in (grey, colour, Bayer, yuv422: data/image_msg.py)",
                              check=_name)
     camera_info_topic: str = param("camera/camera_info", "sensor_msgs/CameraInfo in (K, and the distortion with P)",
                                    check=_name)
+    image_transport: str = param("raw", "raw: sensor_msgs/Image on image_topic | compressed: "
+                                 "sensor_msgs/CompressedImage (jpeg, png) on image_topic + '/compressed', "
+                                 "as image_transport names it", choices=("raw", "compressed"))
     undistort: bool = param(True, "remove the lens distortion camera_info gives (plumb_bob, "
                             "rational_polynomial, equidistant) before matching, as image_proc does; "
                             "false: the images are rectified already")

@@ -1,32 +1,73 @@
-"""sensor_msgs/Image -> grey: the row step, the colour orders, and layouts that are refused
-(ImageMessageError, which the node logs as a throttled warning and the bag reader reports)."""
+"""sensor_msgs/Image -> grey: the row step, every encoding a camera driver or a simulator
+publishes (grey, colour with and without alpha, Bayer mosaics, packed YUV 4:2:2), and layouts
+that are refused (ImageMessageError, which the node logs as a throttled warning and the bag
+reader reports)."""
+import cv2
 import numpy as np
 import pytest
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CompressedImage, Image
 
-from epigraph_vo.data.image_msg import ImageMessageError, decode_image
+from epigraph_vo.data.image_msg import CHANNELS, ImageMessageError, decode_compressed, decode_image
+
+H, W = 40, 60
+yy, xx = np.mgrid[0:H, 0:W]
+BGR = np.stack([(xx * 4) % 256, (yy * 6) % 256, ((xx + yy) * 2) % 256], axis=2).astype(np.uint8)
+GREY = cv2.cvtColor(BGR, cv2.COLOR_BGR2GRAY)
 
 
-def message(encoding, pixels: np.ndarray, pad: int = 0) -> Image:
-    h, w = pixels.shape[:2]
+def message(encoding, pixels: np.ndarray, pad: int = 0, width: int | None = None) -> Image:
+    h = pixels.shape[0]
     rows = pixels.reshape(h, -1)
     step = rows.shape[1] + pad
     data = np.zeros((h, step), np.uint8)
     data[:, :rows.shape[1]] = rows
-    return Image(encoding=encoding, height=h, width=w, step=step, data=data.tobytes())
+    return Image(encoding=encoding, height=h, width=width or pixels.shape[1], step=step, data=data.tobytes())
 
 
-def test_a_padded_row_step_and_both_colour_orders_decode_to_the_same_grey():
-    rng = np.random.default_rng(0)
-    bgr = rng.integers(0, 256, (6, 5, 3), dtype=np.uint8)
-    from_bgr = decode_image(message("bgr8", bgr, pad=3))
-    from_rgb = decode_image(message("rgb8", bgr[:, :, ::-1].copy(), pad=1))
-    assert from_bgr.shape == (6, 5) and np.array_equal(from_bgr, from_rgb)
-    grey = bgr[:, :, 0]
-    assert np.array_equal(decode_image(message("mono8", grey, pad=2)), grey)
+def mosaic(pattern: str) -> np.ndarray:
+    """The raw sensor of a colour camera behind a ``pattern`` (rggb, ...) Bayer filter."""
+    rgb, out = BGR[:, :, ::-1], np.zeros((H, W), np.uint8)
+    for (dy, dx), colour in zip([(0, 0), (0, 1), (1, 0), (1, 1)], pattern):
+        out[dy::2, dx::2] = rgb[dy::2, dx::2, "rgb".index(colour)]
+    return out
 
 
-@pytest.mark.parametrize("encoding", ["mono8", "bgr8", "rgb8"])
+def yuv422(y_first: bool) -> np.ndarray:
+    """Packed 4:2:2 of GREY as Y, with an arbitrary chroma: YUYV (y_first) or UYVY."""
+    packed = np.full((H, 2 * W), 97, np.uint8)
+    packed[:, (0 if y_first else 1)::2] = GREY
+    return packed
+
+
+def test_a_padded_row_step_and_every_colour_order_decode_to_the_same_grey():
+    alpha = np.full((H, W, 1), 255, np.uint8)
+    colour = {"bgr8": BGR, "8UC3": BGR, "rgb8": BGR[:, :, ::-1], "bgra8": np.concatenate([BGR, alpha], 2),
+              "8UC4": np.concatenate([BGR, alpha], 2), "rgba8": np.concatenate([BGR[:, :, ::-1], alpha], 2)}
+    for pad, (encoding, pixels) in enumerate(colour.items()):
+        assert np.array_equal(decode_image(message(encoding, pixels, pad=pad)), GREY), encoding
+    for encoding in ("mono8", "8UC1"):
+        assert np.array_equal(decode_image(message(encoding, GREY, pad=2)), GREY)
+
+
+@pytest.mark.parametrize("pattern", ["rggb", "bggr", "gbrg", "grbg"])
+def test_a_bayer_mosaic_is_demosaiced_to_the_scenes_grey(pattern):
+    grey = decode_image(message(f"bayer_{pattern}8", mosaic(pattern), pad=4)).astype(float)
+    inner = (slice(2, -2), slice(2, -2))
+    assert np.abs(grey[inner] - GREY[inner]).mean() < 1.0  # a wrong pattern is 6-13 grey levels off
+
+
+@pytest.mark.parametrize("encoding, y_first", [("yuv422", False), ("uyvy", False), ("yuv422_yuy2", True),
+                                               ("yuyv", True)])
+def test_packed_yuv422_gives_its_y_plane(encoding, y_first):
+    assert np.array_equal(decode_image(message(encoding, yuv422(y_first), pad=6, width=W)), GREY)
+
+
+def test_every_encoding_named_is_decoded():
+    assert set(CHANNELS) == {"mono8", "8UC1", "bgr8", "8UC3", "rgb8", "bgra8", "8UC4", "rgba8", "bayer_rggb8",
+                             "bayer_bggr8", "bayer_gbrg8", "bayer_grbg8", "yuv422", "uyvy", "yuv422_yuy2", "yuyv"}
+
+
+@pytest.mark.parametrize("encoding", ["mono8", "bgr8", "rgb8", "bayer_rggb8", "yuv422"])
 @pytest.mark.parametrize("height, width", [(0, 0), (2, 0), (0, 4)])
 def test_an_image_with_no_pixels_is_refused_not_an_opencv_assertion(encoding, height, width):
     with pytest.raises(ImageMessageError, match="no pixels"):
@@ -38,3 +79,15 @@ def test_an_unsupported_encoding_or_too_few_bytes_is_refused():
         decode_image(Image(encoding="mono16", height=2, width=2, step=4, data=bytes(8)))
     with pytest.raises(ImageMessageError, match="step 6 and 6 bytes"):
         decode_image(Image(encoding="bgr8", height=2, width=2, step=6, data=bytes(6)))
+    with pytest.raises(ImageMessageError, match="step 3 and 12 bytes"):
+        decode_image(Image(encoding="yuv422", height=4, width=2, step=3, data=bytes(12)))
+
+
+def test_a_compressed_image_decodes_and_a_corrupt_one_is_refused():
+    ok, png = cv2.imencode(".png", BGR)
+    grey = decode_compressed(CompressedImage(format="png", data=png.tobytes()))
+    assert np.abs(grey.astype(int) - GREY).max() <= 1  # the codec's own rounding of the grey
+    with pytest.raises(ImageMessageError, match=r"a compressed image \('jpeg', 5 bytes\) cannot be decoded"):
+        decode_compressed(CompressedImage(format="jpeg", data=b"\xff\xd8abc"))
+    with pytest.raises(ImageMessageError, match="0 bytes"):
+        decode_compressed(CompressedImage(format="jpeg"))

@@ -1,6 +1,7 @@
-"""vo_node on a camera's ``image_raw``: a CameraInfo with lens distortion is undistorted before
-matching (ros.undistort), and an image whose size is not camera_info's is skipped with a warning,
-the node going on. Over real DDS, the sample bag's frames seen through a barrel-distorting lens."""
+"""vo_node on a camera's stream: a CameraInfo with lens distortion is undistorted before matching
+(ros.undistort), an image whose size is not camera_info's is skipped with a warning, the node
+going on, and the compressed transport (ros.image_transport) is decoded. Over real DDS, the
+sample bag's frames seen through a barrel-distorting lens."""
 import numpy as np
 import pytest
 
@@ -57,3 +58,35 @@ def test_a_distorted_camera_is_undistorted_and_a_wrong_size_image_is_skipped(tmp
         peer.spin_for(1.5)
         assert proc.poll() is None and len(peer.odom) == count
         assert "image skipped: it is 320x96, camera_info is for 640x192" in log.read_text()
+
+
+def test_the_compressed_transport_is_decoded_and_keyframes_are_published_as_images(tmp_path, distorted_frames):
+    """ros.image_transport compressed: jpeg on camera/image_raw/compressed, as image_transport's
+    republisher or a drone's bandwidth-saving driver sends it."""
+    import cv2
+    from sensor_msgs.msg import CompressedImage, Image
+
+    frames = distorted_frames[:15]
+    log = tmp_path / "vo_node.log"
+    params = ["ros.processing_policy:=every_frame", "solver.method:=magsac", "ros.image_transport:=compressed"]
+    with node_session(log, params) as (proc, peer, _):
+        keyframes = peer.record(Image, "keyframe/image")
+        jpeg_pub = peer.node.create_publisher(CompressedImage, "camera/image_raw/compressed", 10)
+        assert peer.wait_for(lambda: jpeg_pub.get_subscription_count() > 0, 60.0), log.read_text()
+        peer.spin_for(1.0)
+        for f in frames:
+            stamp = peer.stamp(f.stamp)
+            info = peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], stamp)
+            info.distortion_model, info.d = "plumb_bob", D
+            peer.info_pub.publish(info)
+            msg = CompressedImage(format="jpeg", data=cv2.imencode(".jpg", f.image)[1].tobytes())
+            msg.header.stamp = stamp
+            jpeg_pub.publish(msg)
+            peer.spin_for(0.1)
+        assert peer.wait_for(lambda: len(peer.odom) >= len(frames) - 1, timeout=60.0), log.read_text()
+        peer.spin_for(1.0)
+        assert keyframes and {k.encoding for k in keyframes} == {"mono8"}
+        first = keyframes[0]
+        assert (first.height, first.width) == frames[0].image.shape
+        stamps = {round(f.stamp, 6) for f in frames}
+        assert all(round(k.header.stamp.sec + 1e-9 * k.header.stamp.nanosec, 6) in stamps for k in keyframes)

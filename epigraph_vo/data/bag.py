@@ -24,7 +24,7 @@ import numpy as np
 
 from epigraph_vo.config import RosConfig
 from epigraph_vo.data.frame import Frame
-from epigraph_vo.data.image_msg import ImageMessageError, decode_image
+from epigraph_vo.data.image_msg import ImageMessageError, decode_compressed, decode_image
 from epigraph_vo.data.undistortion import UndistortionError
 from epigraph_vo.errors import EpigraphError
 from epigraph_vo.files import atomic_path
@@ -246,16 +246,9 @@ def select_topics(path: str | os.PathLike, wanted: list[str]) -> list[str]:
 
 
 def _decode_image(msg, msgtype: str) -> np.ndarray:
-    """sensor_msgs Image (mono8, bgr8, rgb8) or CompressedImage (png, jpeg) -> ``uint8 [H, W]`` grey."""
-    import cv2
-
-    if msgtype == COMPRESSED_IMAGE:
-        image = cv2.imdecode(np.asarray(msg.data, np.uint8), cv2.IMREAD_GRAYSCALE)
-        if image is None:
-            raise BagError(f"a compressed image ({msg.format!r}) cannot be decoded")
-        return image
+    """sensor_msgs Image or CompressedImage (png, jpeg) -> ``uint8 [H, W]`` grey."""
     try:
-        return decode_image(msg)
+        return decode_compressed(msg) if msgtype == COMPRESSED_IMAGE else decode_image(msg)
     except ImageMessageError as exc:
         raise BagError(str(exc)) from None
 

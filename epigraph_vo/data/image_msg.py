@@ -1,8 +1,10 @@
-"""sensor_msgs/Image -> grey pixels, for any message object with the Image fields.
+"""sensor_msgs/Image and CompressedImage -> grey pixels, for any message object with their fields.
 
 One decoder for the node (rclpy messages) and the bag reader (rosbags messages): both carry
 ``height``, ``width``, ``step``, ``encoding`` and ``data``, so the row stride and the colour
-conversion are handled in one place.
+conversion are handled in one place. The encodings are those of ``sensor_msgs/image_encodings``
+a camera driver or a simulator publishes: grey, colour with or without alpha, a raw Bayer
+mosaic (demosaiced as ``cv_bridge`` does), and packed YUV 4:2:2 (its Y plane is the grey image).
 """
 from __future__ import annotations
 
@@ -10,7 +12,15 @@ import numpy as np
 
 from epigraph_vo.errors import EpigraphError
 
-CHANNELS = {"mono8": 1, "bgr8": 3, "rgb8": 3}  # the encodings the odometry reads
+# encoding -> (bytes per pixel, OpenCV conversion to grey, or None: the first channel is grey)
+_COLOUR = {"bgr8": "BGR2GRAY", "8UC3": "BGR2GRAY", "rgb8": "RGB2GRAY", "bgra8": "BGRA2GRAY",
+           "8UC4": "BGRA2GRAY", "rgba8": "RGBA2GRAY",
+           # OpenCV names a Bayer pattern by its second row's first two pixels (cv_bridge's table)
+           "bayer_rggb8": "BayerBG2GRAY", "bayer_bggr8": "BayerRG2GRAY",
+           "bayer_gbrg8": "BayerGR2GRAY", "bayer_grbg8": "BayerGB2GRAY"}
+_YUV422_Y = {"yuv422": 1, "uyvy": 1, "yuv422_yuy2": 0, "yuyv": 0}  # where Y sits in each 2 bytes
+CHANNELS = {"mono8": 1, "8UC1": 1, "bgr8": 3, "8UC3": 3, "rgb8": 3, "bgra8": 4, "8UC4": 4, "rgba8": 4,
+            **{name: 1 for name in _COLOUR if name.startswith("bayer")}, **{name: 2 for name in _YUV422_Y}}
 
 
 class ImageMessageError(EpigraphError):
@@ -18,7 +28,8 @@ class ImageMessageError(EpigraphError):
 
 
 def decode_image(msg) -> np.ndarray:
-    """sensor_msgs Image (mono8, bgr8, rgb8) -> ``uint8 [H, W]`` grey, honouring the row ``step``."""
+    """sensor_msgs Image (the encodings of :data:`CHANNELS`) -> ``uint8 [H, W]`` grey, honouring
+    the row ``step``."""
     channels = CHANNELS.get(msg.encoding)
     if channels is None:
         raise ImageMessageError(f"image encoding {msg.encoding!r} is not supported (use {', '.join(CHANNELS)})")
@@ -28,9 +39,23 @@ def decode_image(msg) -> np.ndarray:
     data = np.asarray(msg.data, np.uint8)
     if step < w * channels or data.size < h * step:
         raise ImageMessageError(f"a {w}x{h} {msg.encoding} image has step {step} and {data.size} bytes")
-    image = data[:h * step].reshape(h, step)[:, :w * channels].reshape(h, w, channels)
-    if channels == 1:
-        return image[:, :, 0].copy()
+    rows = data[:h * step].reshape(h, step)[:, :w * channels]
+    if msg.encoding in _YUV422_Y:
+        return rows[:, _YUV422_Y[msg.encoding]::2].copy()
+    if msg.encoding not in _COLOUR:  # grey
+        return rows.copy()
     import cv2
 
-    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY if msg.encoding == "bgr8" else cv2.COLOR_RGB2GRAY)
+    image = rows.reshape(h, w, channels) if channels > 1 else np.ascontiguousarray(rows)
+    return cv2.cvtColor(image, getattr(cv2, "COLOR_" + _COLOUR[msg.encoding]))
+
+
+def decode_compressed(msg) -> np.ndarray:
+    """sensor_msgs CompressedImage (jpeg, png: image_transport's ``compressed``) -> ``uint8 [H, W]`` grey."""
+    import cv2
+
+    data = np.asarray(msg.data, np.uint8)
+    image = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE) if data.size else None
+    if image is None:
+        raise ImageMessageError(f"a compressed image ({msg.format!r}, {data.size} bytes) cannot be decoded")
+    return image

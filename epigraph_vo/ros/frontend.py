@@ -23,11 +23,11 @@ import threading
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_srvs.srv import Trigger
 
 from epigraph_vo.data.frame import Frame
-from epigraph_vo.data.image_msg import ImageMessageError, decode_image
+from epigraph_vo.data.image_msg import ImageMessageError, decode_compressed, decode_image
 from epigraph_vo.data.odometry_msg import extrinsic_to_T
 from epigraph_vo.data.undistortion import Undistortion, UndistortionError, camera_model, is_distorted
 from epigraph_vo.ros import diagnostics
@@ -91,7 +91,7 @@ class Frontend:
         self._last_report = self.stats.snapshot()
         qos = image_qos(ros)
         self._subscriptions = [
-            self.node.create_subscription(Image, ros.image_topic, self._guarded(self._on_image), qos),
+            self._image_subscription(ros, qos),
             self.node.create_subscription(CameraInfo, ros.camera_info_topic,
                                           self._guarded(self._on_camera_info), qos),
         ]
@@ -99,6 +99,12 @@ class Frontend:
             self._subscriptions.append(self.node.create_subscription(Odometry, ros.speed_topic,
                                                                      self._guarded(self._on_speed), 10))
         self._timer = self.node.create_timer(DIAGNOSTICS_PERIOD_S, self._guarded(self._publish_diagnostics))
+
+    def _image_subscription(self, ros, qos):
+        if ros.image_transport == "compressed":  # image_transport's topic for the compressed twin
+            return self.node.create_subscription(CompressedImage, ros.image_topic.rstrip("/") + "/compressed",
+                                                 self._guarded(self._on_image), qos)
+        return self.node.create_subscription(Image, ros.image_topic, self._guarded(self._on_image), qos)
 
     def deactivate(self) -> None:
         """Stop taking and processing images; the core and the trajectory stay as they are."""
@@ -175,7 +181,7 @@ class Frontend:
             self._waiting_image = msg
             return
         try:
-            gray = decode_image(msg)
+            gray = decode_compressed(msg) if isinstance(msg, CompressedImage) else decode_image(msg)
         except ImageMessageError as exc:
             self.log.warning(f"image skipped: {exc}", throttle_duration_sec=PERIOD_S)
             return
@@ -243,6 +249,8 @@ class Frontend:
         """On the worker thread: the odometry core, then publishing."""
         for frame, msg, undistortion in items:
             try:
+                if isinstance(msg, CompressedImage):  # keyframe/image is a sensor_msgs/Image
+                    msg = grey_image_msg(frame.image, msg.header)
                 if undistortion is not None:  # here, off the callback: `latest` drops most frames
                     frame = frame._replace(image=undistortion(frame.image))
                 self._process_one(frame, msg)
@@ -279,3 +287,11 @@ class Frontend:
         self._diagnostics_pub.publish(diagnostics.diagnostic_array(
             self.node.get_clock().now().to_msg(), f"{self.node.get_name()}: visual odometry",
             ros.image_topic, level, message, values))
+
+
+def grey_image_msg(gray: np.ndarray, header) -> Image:
+    """A mono8 sensor_msgs/Image of ``gray`` under ``header`` (a compressed image, as decoded)."""
+    msg = Image(header=header, height=gray.shape[0], width=gray.shape[1], encoding="mono8",
+                step=gray.shape[1])
+    msg.data = np.ascontiguousarray(gray).tobytes()
+    return msg
