@@ -99,6 +99,21 @@ class Peer:
             self.info_pub.publish(self.camera_info(K, gray.shape[1], gray.shape[0], stamp))
         self.image_pub.publish(self.image(gray, stamp, encoding))
 
+    def set_parameter(self, name: str, value, node: str = "/vo_node", timeout: float = 30.0) -> tuple[bool, str]:
+        """`ros2 param set`'s service call: whether ``node`` took the value, and its reason if not."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, f"{node}/set_parameters")
+        try:
+            assert client.wait_for_service(timeout_sec=10.0), f"no {node}/set_parameters"
+            future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+            assert self.wait_for(future.done, timeout), f"no answer from {node}/set_parameters"
+            result = future.result().results[0]
+            return result.successful, result.reason
+        finally:
+            self.node.destroy_client(client)
+
     def destroy(self) -> None:
         self.node.destroy_node()
 

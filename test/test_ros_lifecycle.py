@@ -61,24 +61,20 @@ def test_unconfigured_it_holds_nothing(managed):
     assert not subscribed(peer) and peer.node.count_publishers("odom") == 0
 
 
-def set_parameter(peer, name, value) -> bool:
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
-
-    client = peer.node.create_client(SetParameters, "/vo_node/set_parameters")
-    assert client.wait_for_service(timeout_sec=10.0)
-    request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-    return call(peer, client, request).results[0].successful
-
-
-def test_a_bad_value_fails_configure_and_leaves_it_unconfigured(managed):
+def test_a_bad_value_is_refused_when_set_and_a_failing_configure_leaves_it_unconfigured(managed):
     from lifecycle_msgs.msg import Transition
 
     proc, peer, log, _ = managed
-    assert set_parameter(peer, "ros.processing_policy", "bogus")  # parameters are read at configure
+    ok, reason = peer.set_parameter("ros.processing_policy", "bogus")  # checked as it is set
+    assert not ok and "ros.processing_policy" in reason and "every_frame" in reason
+    # a value that fits the config but not the machine fails at configure, which reads it
+    assert peer.set_parameter("solver.model", "/nonexistent/model.pt") == (True, "")
+    assert peer.set_parameter("solver.method", "network")[0]
     assert not transition(peer, Transition.TRANSITION_CONFIGURE)
-    assert state(peer) == "unconfigured" and "configure failed: ros.processing_policy" in log.read_text()
-    assert set_parameter(peer, "ros.processing_policy", "latest")
+    assert state(peer) == "unconfigured" and "configure failed: /nonexistent/model.pt" in log.read_text()
+    from epigraph_vo.config import SolverConfig
+    assert peer.set_parameter("solver.model", SolverConfig().model)[0]
+    assert peer.set_parameter("solver.method", "magsac")[0]
 
 
 def test_configure_builds_the_core_but_does_not_subscribe(managed):
@@ -89,6 +85,9 @@ def test_configure_builds_the_core_but_does_not_subscribe(managed):
     assert state(peer) == "inactive"
     assert peer.node.count_publishers("odom") == 1 and not subscribed(peer)
     assert "configured: matcher=sift solver=magsac" in log.read_text()
+    # configured, the config is read: a change would do nothing, so it is refused with the reason
+    ok, reason = peer.set_parameter("graph.k", 8)
+    assert not ok and "graph.k: read once, when the node is configured" in reason
 
 
 def test_activate_tracks_a_bag_played_with_clock_on_sim_time(managed):
@@ -142,5 +141,6 @@ def test_cleanup_frees_the_core_and_shutdown_exits(managed):
     assert state(peer) == "unconfigured"
     peer.spin_for(0.5)
     assert peer.node.count_publishers("odom") == 0
+    assert peer.set_parameter("graph.k", 8) == (True, "")  # unconfigured again: the next configure reads it
     assert transition(peer, Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
     assert proc.wait(timeout=20.0) == 0, log.read_text()

@@ -201,3 +201,13 @@ def test_no_odometry_message_is_older_than_the_one_before(node_and_peer):
     proc, peer, log = node_and_peer
     stamps = [stamp_s(m) for m in peer.odom]  # everything since the first test, faults included
     assert len(stamps) > 80 and all(b > a for a, b in zip(stamps, stamps[1:]))
+
+
+def test_a_parameter_set_while_running_is_refused_with_the_reason(node_and_peer):
+    """The config is read at start: `ros2 param set` would change nothing, so it is refused (as a
+    read-only parameter is), and the node goes on; rclpy's own use_sim_time is not ours to refuse."""
+    proc, peer, log = node_and_peer
+    ok, reason = peer.set_parameter("graph.k", 8)
+    assert not ok and reason.startswith("graph.k: read once, when the node is configured; restart vo_node")
+    assert peer.set_parameter("use_sim_time", False) == (True, "")
+    assert proc.poll() is None

@@ -33,7 +33,7 @@ from epigraph_vo.data.undistortion import Undistortion, UndistortionError, camer
 from epigraph_vo.ros import diagnostics
 from epigraph_vo.ros.conversions import camera_info_to_K, stamp_to_sec
 from epigraph_vo.ros.outputs import Outputs
-from epigraph_vo.ros.parameters import image_qos, read_config, reliable_qos
+from epigraph_vo.ros.parameters import guard_config, image_qos, read_config, reliable_qos
 from epigraph_vo.throttle import PERIOD_S
 from epigraph_vo.worker import Worker
 
@@ -59,6 +59,7 @@ class Frontend:
         self._timer = None
         self.stats = diagnostics.FrontendStats()
         self._last_report = self.stats.snapshot()
+        guard_config(node, lambda: self.cfg is not None)
 
     @property
     def log(self):
