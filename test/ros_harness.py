@@ -76,9 +76,9 @@ class Peer:
         if encoding in ("bgr8", "rgb8"):
             data = np.repeat(gray[:, :, None], 3, axis=2)
             msg.step = msg.width * 3
-        elif encoding == "mono16":
-            data = gray.astype(np.uint16) * 256
-            msg.step = msg.width * 2
+        elif encoding == "32FC1":  # a depth image's encoding, which the node does not read
+            data = gray.astype(np.float32) / 255.0
+            msg.step = msg.width * 4
         else:
             data = gray
             msg.step = msg.width

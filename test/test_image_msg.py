@@ -1,5 +1,6 @@
 """sensor_msgs/Image -> grey: the row step, every encoding a camera driver or a simulator
-publishes (grey, colour with and without alpha, Bayer mosaics, packed YUV 4:2:2), and layouts
+publishes (grey in 8 and 16 bits, colour with and without alpha, Bayer mosaics, packed YUV
+4:2:2), and layouts
 that are refused (ImageMessageError, which the node logs as a throttled warning and the bag
 reader reports)."""
 import cv2
@@ -62,8 +63,24 @@ def test_packed_yuv422_gives_its_y_plane(encoding, y_first):
     assert np.array_equal(decode_image(message(encoding, yuv422(y_first), pad=6, width=W)), GREY)
 
 
+@pytest.mark.parametrize("encoding", ["mono16", "16UC1"])
+@pytest.mark.parametrize("bigendian", [False, True])
+def test_16_bit_grey_is_stretched_between_its_percentiles(encoding, bigendian):
+    """A 12-bit thermal frame in 16 bits (values 1000-1800 of 4095): plain 8-bit truncation would
+    leave it 3 grey levels wide; stretched, it spans 0-255 and keeps its order."""
+    frame = (1000 + 800 * (GREY.astype(np.float64) / 255.0)).astype(np.uint16)
+    data = frame.astype(">u2" if bigendian else "<u2").view(np.uint8)
+    msg = message(encoding, data, pad=2, width=W)
+    msg.is_bigendian = bigendian
+    grey = decode_image(msg)
+    assert grey.min() <= 3 and grey.max() >= 252
+    assert np.corrcoef(grey.ravel().astype(float), frame.ravel().astype(float))[0, 1] > 0.99
+    flat = message(encoding, np.full((H, W), 1234, "<u2").view(np.uint8), width=W)
+    assert np.all(decode_image(flat) == 0)  # a flat frame is not a division by zero
+
+
 def test_every_encoding_named_is_decoded():
-    assert set(CHANNELS) == {"mono8", "8UC1", "bgr8", "8UC3", "rgb8", "bgra8", "8UC4", "rgba8", "bayer_rggb8",
+    assert set(CHANNELS) == {"mono8", "8UC1", "mono16", "16UC1", "bgr8", "8UC3", "rgb8", "bgra8", "8UC4", "rgba8", "bayer_rggb8",
                              "bayer_bggr8", "bayer_gbrg8", "bayer_grbg8", "yuv422", "uyvy", "yuv422_yuy2", "yuyv"}
 
 
@@ -75,8 +92,8 @@ def test_an_image_with_no_pixels_is_refused_not_an_opencv_assertion(encoding, he
 
 
 def test_an_unsupported_encoding_or_too_few_bytes_is_refused():
-    with pytest.raises(ImageMessageError, match="'mono16' is not supported"):
-        decode_image(Image(encoding="mono16", height=2, width=2, step=4, data=bytes(8)))
+    with pytest.raises(ImageMessageError, match="'32FC1' is not supported"):  # a depth image
+        decode_image(Image(encoding="32FC1", height=2, width=2, step=8, data=bytes(16)))
     with pytest.raises(ImageMessageError, match="step 6 and 6 bytes"):
         decode_image(Image(encoding="bgr8", height=2, width=2, step=6, data=bytes(6)))
     with pytest.raises(ImageMessageError, match="step 3 and 12 bytes"):

@@ -52,10 +52,10 @@ def test_images_before_camera_info_wait_and_bad_encodings_are_skipped(node_and_p
     peer.info_pub.publish(peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], peer.stamp(f.stamp)))
     assert peer.wait_for(lambda: len(peer.odom) >= 1, timeout=20.0), log.read_text()
     assert len(peer.odom) == 1 and peer.odom[0].header.stamp == Peer.stamp(f.stamp)
-    publish(peer, [g._replace(stamp=f.stamp + 0.1 * (i + 1)) for i, g in enumerate(early)], encoding="mono16")
+    publish(peer, [g._replace(stamp=f.stamp + 0.1 * (i + 1)) for i, g in enumerate(early)], encoding="32FC1")
     peer.spin_for(1.0)
     assert proc.poll() is None and len(peer.odom) == 1
-    assert "encoding 'mono16'" in log.read_text()
+    assert "encoding '32FC1'" in log.read_text()
     # images with no pixels: OpenCV asserted on the colour ones in the subscription callback,
     # which ended the node
     from sensor_msgs.msg import Image
@@ -66,7 +66,7 @@ def test_images_before_camera_info_wait_and_bad_encodings_are_skipped(node_and_p
         peer.spin_for(0.2)
     peer.spin_for(1.0)
     assert proc.poll() is None and len(peer.odom) == 1, log.read_text()  # (their warning is
-    # throttled behind the mono16 one: test_image_msg.py checks its text)
+    # throttled behind the 32FC1 one: test_image_msg.py checks its text)
     peer.odom.clear()
 
 

@@ -4,7 +4,10 @@ One decoder for the node (rclpy messages) and the bag reader (rosbags messages):
 ``height``, ``width``, ``step``, ``encoding`` and ``data``, so the row stride and the colour
 conversion are handled in one place. The encodings are those of ``sensor_msgs/image_encodings``
 a camera driver or a simulator publishes: grey, colour with or without alpha, a raw Bayer
-mosaic (demosaiced as ``cv_bridge`` does), and packed YUV 4:2:2 (its Y plane is the grey image).
+mosaic (demosaiced as ``cv_bridge`` does), packed YUV 4:2:2 (its Y plane is the grey image), and
+16-bit grey (thermal and machine-vision cameras, often 12 or 14 bits used), stretched to 8 bits
+between its own 0.5 and 99.5 percentiles as a thermal viewer's automatic gain does (SIFT and the
+other matchers are invariant to that affine change of each frame's intensities).
 """
 from __future__ import annotations
 
@@ -19,7 +22,9 @@ _COLOUR = {"bgr8": "BGR2GRAY", "8UC3": "BGR2GRAY", "rgb8": "RGB2GRAY", "bgra8": 
            "bayer_rggb8": "BayerBG2GRAY", "bayer_bggr8": "BayerRG2GRAY",
            "bayer_gbrg8": "BayerGR2GRAY", "bayer_grbg8": "BayerGB2GRAY"}
 _YUV422_Y = {"yuv422": 1, "uyvy": 1, "yuv422_yuy2": 0, "yuyv": 0}  # where Y sits in each 2 bytes
-CHANNELS = {"mono8": 1, "8UC1": 1, "bgr8": 3, "8UC3": 3, "rgb8": 3, "bgra8": 4, "8UC4": 4, "rgba8": 4,
+_GREY16 = ("mono16", "16UC1")
+STRETCH_PERCENTILES = (0.5, 99.5)  # 16-bit grey: the range mapped onto 0-255
+CHANNELS = {"mono8": 1, "8UC1": 1, "mono16": 2, "16UC1": 2, "bgr8": 3, "8UC3": 3, "rgb8": 3, "bgra8": 4, "8UC4": 4, "rgba8": 4,
             **{name: 1 for name in _COLOUR if name.startswith("bayer")}, **{name: 2 for name in _YUV422_Y}}
 
 
@@ -42,12 +47,21 @@ def decode_image(msg) -> np.ndarray:
     rows = data[:h * step].reshape(h, step)[:, :w * channels]
     if msg.encoding in _YUV422_Y:
         return rows[:, _YUV422_Y[msg.encoding]::2].copy()
+    if msg.encoding in _GREY16:
+        return _stretch(np.ascontiguousarray(rows).view(">u2" if msg.is_bigendian else "<u2"))
     if msg.encoding not in _COLOUR:  # grey
         return rows.copy()
     import cv2
 
     image = rows.reshape(h, w, channels) if channels > 1 else np.ascontiguousarray(rows)
     return cv2.cvtColor(image, getattr(cv2, "COLOR_" + _COLOUR[msg.encoding]))
+
+
+def _stretch(image: np.ndarray) -> np.ndarray:
+    """16-bit grey -> 8 bits, linearly between the image's :data:`STRETCH_PERCENTILES`."""
+    lo, hi = np.percentile(image[::4, ::4], STRETCH_PERCENTILES)  # a subsample: 1 ms, not 10
+    scale = 255.0 / max(float(hi - lo), 1.0)
+    return np.clip((image.astype(np.float32) - float(lo)) * scale, 0, 255).astype(np.uint8)
 
 
 def decode_compressed(msg) -> np.ndarray:
