@@ -32,14 +32,24 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     import numpy as np
+    from tqdm import tqdm
 
     from epigraph_vo import config
     from epigraph_vo.apps.pipeline import OdometryPipeline
     from epigraph_vo.commands.replay import load_sequence
     from epigraph_vo.data.undistortion import CameraModel, Undistortion, through_lens
 
-    frames, gt = load_sequence(args.sequence, config.from_dict({}))
-    frames = [f for _, f in zip(range(args.frames), frames)]
+    from epigraph_vo.errors import EpigraphError
+
+    try:
+        frames, gt = load_sequence(args.sequence, config.from_dict({}))
+        frames = [f for _, f in zip(range(args.frames), frames)]
+    except EpigraphError as exc:
+        print(f"bench_undistortion: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+    if gt is None or len(frames) < 2:
+        print(f"bench_undistortion: error: {args.sequence}: needs ground truth and 2 frames", file=sys.stderr)
+        return 2
     K, (h, w) = frames[0].K, frames[0].image.shape
     undistortion = Undistortion(CameraModel(tuple(K.ravel()), tuple(KITTI_RAW_D), "plumb_bob",
                                             tuple(np.eye(3).ravel()), (), w, h))
@@ -49,16 +59,20 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.sequence}: {len(frames)} frames of {w}x{h}, plumb_bob d={KITTI_RAW_D}\n")
     print("| solver | input | ATE [m] | RPE rot RMSE [deg] | lost |")
     print("| --- | --- | --- | --- | --- |")
-    for method in args.solvers.split(","):
-        cfg = config.from_dict({"solver.method": method})
-        for name, seq in inputs.items():
-            with tempfile.TemporaryDirectory() as tmp:
-                result = OdometryPipeline(seq, cfg, Path(tmp) / "run", gt=gt, progress=False).run()
-            m = result.metrics
-            print(f"| {method} | {name} | {m['ate_rmse']:.3f} | {m['rpe_r_rmse']:.3f} | {result.n_lost} |",
-                  flush=True)
+    methods = args.solvers.split(",")
+    with tqdm(total=len(methods) * len(inputs), desc="replays", unit="run", file=sys.stderr) as bar:
+        for method in methods:
+            cfg = config.from_dict({"solver.method": method})
+            for name, seq in inputs.items():
+                with tempfile.TemporaryDirectory() as tmp:
+                    result = OdometryPipeline(seq, cfg, Path(tmp) / "run", gt=gt, progress=False).run()
+                m = result.metrics
+                bar.write(f"| {method} | {name} | {m['ate_rmse']:.3f} | {m['rpe_r_rmse']:.3f} | {result.n_lost} |",
+                          file=sys.stdout)
+                bar.update()
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from interruptible import run
+    run(main)
