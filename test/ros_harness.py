@@ -119,7 +119,7 @@ class Peer:
 
 
 @contextlib.contextmanager
-def node_session(log, params, module="epigraph_vo.ros.vo_node", image_qos=None, name="vo_node"):
+def node_session(log, params, module="epigraph_vo.ros.vo_node", image_qos=None, name="vo_node", remaps=()):
     """A node process in a fresh DDS domain and this process's peer on it: ``(proc, peer, env)``.
 
     On exit the peer is destroyed, rclpy shut down and the node stopped, which must exit 0.
@@ -131,7 +131,7 @@ def node_session(log, params, module="epigraph_vo.ros.vo_node", image_qos=None, 
     domain = random.randint(1, 200)
     env = ros_env(domain)
     os.environ.update(env)
-    proc = start_vo_node(domain, log, params, module=module)
+    proc = start_vo_node(domain, log, params, module=module, remaps=remaps)
     rclpy.init()
     peer = Peer(image_qos)
     try:

@@ -61,17 +61,18 @@ def test_a_distorted_camera_is_undistorted_and_a_wrong_size_image_is_skipped(tmp
 
 
 def test_the_compressed_transport_is_decoded_and_keyframes_are_published_as_images(tmp_path, distorted_frames):
-    """ros.image_transport compressed: jpeg on camera/image_raw/compressed, as image_transport's
-    republisher or a drone's bandwidth-saving driver sends it."""
+    """ros.image_transport compressed: jpeg on <image topic>/compressed, as image_transport's
+    republisher or a drone's bandwidth-saving driver sends it; the image topic remapped as the
+    launch file's ``image:=`` does, which moves its compressed twin with it."""
     import cv2
     from sensor_msgs.msg import CompressedImage, Image
 
     frames = distorted_frames[:15]
     log = tmp_path / "vo_node.log"
     params = ["ros.processing_policy:=every_frame", "solver.method:=magsac", "ros.image_transport:=compressed"]
-    with node_session(log, params) as (proc, peer, _):
+    with node_session(log, params, remaps=["camera/image_raw:=/drone/cam/image"]) as (proc, peer, _):
         keyframes = peer.record(Image, "keyframe/image")
-        jpeg_pub = peer.node.create_publisher(CompressedImage, "camera/image_raw/compressed", 10)
+        jpeg_pub = peer.node.create_publisher(CompressedImage, "/drone/cam/image/compressed", 10)
         assert peer.wait_for(lambda: jpeg_pub.get_subscription_count() > 0, 60.0), log.read_text()
         peer.spin_for(1.0)
         for f in frames:

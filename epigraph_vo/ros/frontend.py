@@ -102,8 +102,11 @@ class Frontend:
         self._timer = self.node.create_timer(DIAGNOSTICS_PERIOD_S, self._guarded(self._publish_diagnostics))
 
     def _image_subscription(self, ros, qos):
-        if ros.image_transport == "compressed":  # image_transport's topic for the compressed twin
-            return self.node.create_subscription(CompressedImage, ros.image_topic.rstrip("/") + "/compressed",
+        if ros.image_transport == "compressed":
+            # image_transport's name for the compressed twin: the base topic as remapped (launch's
+            # `image:=/cam/image_raw`), then /compressed, so one remapping serves both transports
+            base = self.node.resolve_topic_name(ros.image_topic)
+            return self.node.create_subscription(CompressedImage, base + "/compressed",
                                                  self._guarded(self._on_image), qos)
         return self.node.create_subscription(Image, ros.image_topic, self._guarded(self._on_image), qos)
 

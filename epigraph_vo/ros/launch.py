@@ -19,12 +19,14 @@ def ros_env(domain_id: int) -> dict:
 
 
 def start_vo_node(domain_id: int, log_path: str | Path, params: list[str] = (),
-                  module: str = "epigraph_vo.ros.vo_node") -> subprocess.Popen:
-    """`vo_node --ros-args -p NAME:=VALUE ...` with stdout and stderr in ``log_path``
-    (``module``: ``epigraph_vo.ros.lifecycle_node`` for `vo_lifecycle_node`)."""
+                  module: str = "epigraph_vo.ros.vo_node", remaps: list[str] = ()) -> subprocess.Popen:
+    """`vo_node --ros-args -p NAME:=VALUE ... -r FROM:=TO ...` with stdout and stderr in
+    ``log_path`` (``module``: ``epigraph_vo.ros.lifecycle_node`` for `vo_lifecycle_node`)."""
     args = [sys.executable, "-m", module, "--ros-args"]
     for p in params:
         args += ["-p", p]
+    for r in remaps:
+        args += ["-r", r]
     with open(log_path, "w") as log:
         return subprocess.Popen(args, env=ros_env(domain_id), stdout=log, stderr=subprocess.STDOUT)
 
