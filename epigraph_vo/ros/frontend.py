@@ -13,6 +13,11 @@ Frames are handed to a worker thread so the subscription callback never blocks t
 frames are dropped under load); ``every_frame`` queues images in order, at most
 ``ros.queue_frames`` (then the oldest is dropped, with a throttled warning).
 
+An image is decoded in its callback (:mod:`epigraph_vo.data.image_msg`: every encoding, or the
+compressed transport) and, where its CameraInfo gives a lens distortion, undistorted on the
+worker (:mod:`epigraph_vo.data.undistortion`, ``ros.undistort``). A callback that meets what it
+did not foresee logs it and the node goes on (``_guarded``).
+
 Only what is about messages and queues lives here. What is about time itself (stale and
 duplicate stamps, gaps) is decided by the core, as in ``replay``.
 """
