@@ -93,6 +93,20 @@ def test_health_levels_from_snapshots():
     assert level == E and message.startswith("no frame processed for 2.1 s")
 
 
+def test_unusable_images_warn_with_their_reason_and_explain_an_error():
+    from epigraph_vo.ros.diagnostics import WARN as W, ERROR as E, Snapshot, health, key_values
+
+    before = Snapshot(processed=20, skipped=2, last_skipped="old", at=100.0, last_processed=99.9)
+    why = "image encoding '32FC1' is not supported (use mono8, ...)"
+    now = Snapshot(processed=21, skipped=5, last_skipped=why, at=101.0, last_processed=100.9)
+    assert health(now, before, 3, 2.0) == (W, f"skipping images: 3 since the last report ({why})")
+    idle = Snapshot(processed=20, received=40, skipped=22, last_skipped=why, at=105.0, last_processed=100.0)
+    level, message = health(idle, before, 3, 2.0)
+    assert level == E and message.endswith(f"; images skipped: {why}")
+    values = dict(key_values(now, before, "magsac", False))
+    assert values["images skipped (unusable)"] == "5" and values["last image skipped because"] == why
+
+
 def test_the_fallbacks_and_the_motion_model_are_counted_from_each_estimates_tracking_step():
     from epigraph_vo.odometry.estimate import OdometryEstimate
     from epigraph_vo.ros.diagnostics import FrontendStats, key_values

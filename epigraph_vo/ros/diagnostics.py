@@ -2,10 +2,13 @@
 
 Levels (``ros.diagnostics_*`` are the N and T of the README):
 
-- ERROR: no frame processed for ``ros.diagnostics_idle_s`` (T) seconds (no input, or stuck);
+- ERROR: no frame processed for ``ros.diagnostics_idle_s`` (T) seconds (no input, or stuck, or
+  every image unreadable: then the message says why);
 - WARN: ``ros.diagnostics_lost_frames`` (N) lost frames in a row, or frames dropped since the
-  last report: their stamps did not increase, or (``every_frame``) the queue was full. Under
-  ``latest`` skipping to the newest image is the policy, so those drops are counted, not warned;
+  last report: their stamps did not increase, or (``every_frame``) the queue was full, or the
+  image could not be used (an unsupported encoding, a broken layout, another size than
+  camera_info's). Under ``latest`` skipping to the newest image is the policy, so those queue
+  drops are counted, not warned;
 - OK: tracking.
 
 :class:`FrontendStats` is written by the callbacks and the worker and read by the timer;
@@ -30,6 +33,8 @@ class Snapshot:
     processed: int = 0
     dropped_queue: int = 0  # images pushed out of a full queue
     dropped_stamp: int = 0  # images whose stamp was not after the last (stale, duplicate)
+    skipped: int = 0  # images that could not be used: encoding, layout, size (last_skipped: why)
+    last_skipped: str = ""
     lost: int = 0
     lost_in_a_row: int = 0
     by_fallback: int = 0  # poses from past the first two references: guided, a runner-up, the motion model
@@ -96,8 +101,10 @@ def health(now: Snapshot, before: Snapshot, lost_frames: int, idle_s: float,
     """``(level, message)`` from the snapshot ``now`` and the one of the previous report;
     ``queue_drops_warn``: whether a full queue is a fault (``every_frame``) or the policy."""
     idle = now.at - now.last_processed
+    skipped = now.skipped - before.skipped
     if idle >= idle_s:
-        return ERROR, f"no frame processed for {idle:.1f} s ({tracking_state(now)})"
+        why = f"; images skipped: {now.last_skipped}" if skipped > 0 else ""
+        return ERROR, f"no frame processed for {idle:.1f} s ({tracking_state(now)}){why}"
     dropped = now.dropped_stamp - before.dropped_stamp
     if queue_drops_warn:
         dropped += now.dropped_queue - before.dropped_queue
@@ -105,6 +112,8 @@ def health(now: Snapshot, before: Snapshot, lost_frames: int, idle_s: float,
         return WARN, f"tracking lost for {now.lost_in_a_row} frames"
     if dropped > 0:
         return WARN, f"dropping frames: {dropped} since the last report"
+    if skipped > 0:
+        return WARN, f"skipping images: {skipped} since the last report ({now.last_skipped})"
     return OK, tracking_state(now)
 
 
@@ -125,6 +134,8 @@ def key_values(now: Snapshot, before: Snapshot, solver: str, ba: bool) -> list[t
         ("frames processed", str(now.processed)),
         ("frames dropped (queue full)", str(now.dropped_queue)),
         ("frames dropped (stamp not increasing)", str(now.dropped_stamp)),
+        ("images skipped (unusable)", str(now.skipped)),
+        ("last image skipped because", now.last_skipped or "n/a"),
         ("frames lost", str(now.lost)),
         ("frames lost in a row", str(now.lost_in_a_row)),
         ("frames tracked past the keyframe and the previous frame", str(now.by_fallback)),

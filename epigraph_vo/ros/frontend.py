@@ -192,13 +192,12 @@ class Frontend:
         try:
             gray = decode_compressed(msg) if isinstance(msg, CompressedImage) else decode_image(msg)
         except ImageMessageError as exc:
-            self.log.warning(f"image skipped: {exc}", throttle_duration_sec=PERIOD_S)
+            self._skipped(str(exc))
             return
         size = (gray.shape[1], gray.shape[0])
         if self._size is not None and size != self._size:
             if self._undistortion is not None:
-                self.log.warning(f"image skipped: it is {size[0]}x{size[1]}, camera_info is for "
-                                 f"{self._size[0]}x{self._size[1]}", throttle_duration_sec=PERIOD_S)
+                self._skipped(f"it is {size[0]}x{size[1]}, camera_info is for {self._size[0]}x{self._size[1]}")
                 return
             self.log.warning(f"images are {size[0]}x{size[1]} but camera_info is for {self._size[0]}x"
                              f"{self._size[1]}: its K is used as it is", throttle_duration_sec=PERIOD_S)
@@ -206,6 +205,12 @@ class Frontend:
         worker = self._worker
         if worker is not None and not worker.put((frame, msg, self._undistortion)):
             self._dropped_from_queue()
+
+    def _skipped(self, why: str) -> None:
+        """An image that cannot be used: a throttled warning, and /diagnostics counts it and says why."""
+        self.stats.count(skipped=1)
+        self.stats.set(last_skipped=why)
+        self.log.warning(f"image skipped: {why}", throttle_duration_sec=PERIOD_S)
 
     def _dropped_from_queue(self) -> None:
         self.stats.count(dropped_queue=1)
