@@ -103,6 +103,8 @@ def test_unusable_images_warn_with_their_reason_and_explain_an_error():
     idle = Snapshot(processed=20, received=40, skipped=22, last_skipped=why, at=105.0, last_processed=100.0)
     level, message = health(idle, before, 3, 2.0)
     assert level == E and message.endswith(f"; images skipped: {why}")
+    never = Snapshot(received=30, skipped=30, last_skipped=why, at=105.0, last_processed=100.0)
+    assert health(never, Snapshot(), 3, 2.0)[1] == f"no frame processed for 5.0 s (images unusable); images skipped: {why}"
     values = dict(key_values(now, before, "magsac", False))
     assert values["images skipped (unusable)"] == "5" and values["last image skipped because"] == why
 

@@ -92,7 +92,7 @@ def tracking_state(s: Snapshot) -> str:
     if s.waiting_for_camera_info:
         return "waiting for camera_info"
     if s.processed == 0:
-        return "waiting for images"
+        return "images unusable" if s.skipped else "waiting for images"
     return "lost" if s.lost_in_a_row else "tracking"
 
 
