@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CompressedImage, Image
 
-from epigraph_vo.data.image_msg import CHANNELS, ImageMessageError, decode_compressed, decode_image
+from epigraph_vo.data.image_msg import BYTES_PER_PIXEL, ImageMessageError, decode_compressed, decode_image
 
 H, W = 40, 60
 yy, xx = np.mgrid[0:H, 0:W]
@@ -80,7 +80,7 @@ def test_16_bit_grey_is_stretched_between_its_percentiles(encoding, bigendian):
 
 
 def test_every_encoding_named_is_decoded():
-    assert set(CHANNELS) == {"mono8", "8UC1", "mono16", "16UC1", "bgr8", "8UC3", "rgb8", "bgra8", "8UC4", "rgba8", "bayer_rggb8",
+    assert set(BYTES_PER_PIXEL) == {"mono8", "8UC1", "mono16", "16UC1", "bgr8", "8UC3", "rgb8", "bgra8", "8UC4", "rgba8", "bayer_rggb8",
                              "bayer_bggr8", "bayer_gbrg8", "bayer_grbg8", "yuv422", "uyvy", "yuv422_yuy2", "yuyv"}
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from epigraph_vo.errors import EpigraphError
 
-# encoding -> (bytes per pixel, OpenCV conversion to grey, or None: the first channel is grey)
+# encoding -> OpenCV's conversion to grey (the encodings not here are grey already, or YUV)
 _COLOUR = {"bgr8": "BGR2GRAY", "8UC3": "BGR2GRAY", "rgb8": "RGB2GRAY", "bgra8": "BGRA2GRAY",
            "8UC4": "BGRA2GRAY", "rgba8": "RGBA2GRAY",
            # OpenCV names a Bayer pattern by its second row's first two pixels (cv_bridge's table)
@@ -24,7 +24,7 @@ _COLOUR = {"bgr8": "BGR2GRAY", "8UC3": "BGR2GRAY", "rgb8": "RGB2GRAY", "bgra8": 
 _YUV422_Y = {"yuv422": 1, "uyvy": 1, "yuv422_yuy2": 0, "yuyv": 0}  # where Y sits in each 2 bytes
 _GREY16 = ("mono16", "16UC1")
 STRETCH_PERCENTILES = (0.5, 99.5)  # 16-bit grey: the range mapped onto 0-255
-CHANNELS = {"mono8": 1, "8UC1": 1, "mono16": 2, "16UC1": 2, "bgr8": 3, "8UC3": 3, "rgb8": 3, "bgra8": 4, "8UC4": 4, "rgba8": 4,
+BYTES_PER_PIXEL = {"mono8": 1, "8UC1": 1, "mono16": 2, "16UC1": 2, "bgr8": 3, "8UC3": 3, "rgb8": 3, "bgra8": 4, "8UC4": 4, "rgba8": 4,
             **{name: 1 for name in _COLOUR if name.startswith("bayer")}, **{name: 2 for name in _YUV422_Y}}
 
 
@@ -33,18 +33,18 @@ class ImageMessageError(EpigraphError):
 
 
 def decode_image(msg) -> np.ndarray:
-    """sensor_msgs Image (the encodings of :data:`CHANNELS`) -> ``uint8 [H, W]`` grey, honouring
-    the row ``step``."""
-    channels = CHANNELS.get(msg.encoding)
-    if channels is None:
-        raise ImageMessageError(f"image encoding {msg.encoding!r} is not supported (use {', '.join(CHANNELS)})")
+    """sensor_msgs Image (the encodings of :data:`BYTES_PER_PIXEL`) -> ``uint8 [H, W]`` grey,
+    honouring the row ``step``."""
+    pixel_bytes = BYTES_PER_PIXEL.get(msg.encoding)
+    if pixel_bytes is None:
+        raise ImageMessageError(f"image encoding {msg.encoding!r} is not supported (use {', '.join(BYTES_PER_PIXEL)})")
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if h <= 0 or w <= 0:  # OpenCV's colour conversion would assert on it, in the caller's thread
         raise ImageMessageError(f"a {w}x{h} {msg.encoding} image has no pixels")
     data = np.asarray(msg.data, np.uint8)
-    if step < w * channels or data.size < h * step:
+    if step < w * pixel_bytes or data.size < h * step:
         raise ImageMessageError(f"a {w}x{h} {msg.encoding} image has step {step} and {data.size} bytes")
-    rows = data[:h * step].reshape(h, step)[:, :w * channels]
+    rows = data[:h * step].reshape(h, step)[:, :w * pixel_bytes]
     if msg.encoding in _YUV422_Y:
         return rows[:, _YUV422_Y[msg.encoding]::2].copy()
     if msg.encoding in _GREY16:
@@ -53,7 +53,8 @@ def decode_image(msg) -> np.ndarray:
         return rows.copy()
     import cv2
 
-    image = rows.reshape(h, w, channels) if channels > 1 else np.ascontiguousarray(rows)
+    # 8-bit colour (a byte a channel), or a Bayer mosaic of one byte a pixel
+    image = rows.reshape(h, w, pixel_bytes) if pixel_bytes > 1 else np.ascontiguousarray(rows)
     return cv2.cvtColor(image, getattr(cv2, "COLOR_" + _COLOUR[msg.encoding]))
 
 
