@@ -293,7 +293,7 @@ class BagSequence:
 
     def _read_camera(self, reader, topic: str, undistort: bool):
         """K of the first usable CameraInfo, and the undistortion its distortion asks for (or None)."""
-        from epigraph_vo.data.undistortion import Undistortion, camera_model, is_distorted
+        from epigraph_vo.data.undistortion import camera_model, rectification
 
         conns = [c for c in reader.connections if c.topic.lstrip("/") == topic.lstrip("/")]
         # an empty connection list would mean "every topic" to rosbags
@@ -303,16 +303,15 @@ class BagSequence:
             if not (K[0, 0] > 0 and K[1, 1] > 0):
                 continue
             camera = camera_model(msg)
-            if not (undistort and is_distorted(camera)):
-                return K, None
             try:
-                undistortion = Undistortion(camera)
+                K, undistortion = rectification(camera, K, undistort)
             except UndistortionError as exc:
                 log.warning("%s: images used as they are, distorted: %s", self.path, exc)
                 return K, None
-            log.info("%s: undistorting the images (%s); their intrinsics are camera_info's P", self.path,
-                     camera.model)
-            return undistortion.K, undistortion
+            if undistortion is not None:
+                log.info("%s: undistorting the images (%s); their intrinsics are camera_info's P", self.path,
+                         camera.model)
+            return K, undistortion
         raise BagError(f"{self.path}: no usable CameraInfo on '{topic}' (pass the intrinsics instead); "
                        f"topics present: {_topics_present(reader)}")
 

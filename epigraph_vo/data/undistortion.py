@@ -33,6 +33,11 @@ class CameraModel(NamedTuple):
     width: int
     height: int
 
+    @property
+    def size(self) -> tuple[int, int] | None:
+        """``(width, height)`` of the images it describes; None where the CameraInfo leaves it 0."""
+        return (self.width, self.height) if self.width > 0 and self.height > 0 else None
+
 
 def camera_model(msg) -> CameraModel:
     """The undistortion's fields of a CameraInfo message (rclpy or rosbags)."""
@@ -45,6 +50,16 @@ def is_distorted(cam: CameraModel) -> bool:
     return any(v != 0.0 for v in cam.D)
 
 
+def rectification(cam: CameraModel, K: np.ndarray, enabled: bool = True):
+    """``(K, undistortion)`` for the images of ``cam`` (CameraInfo's valid ``K``): its intrinsics
+    and :class:`Undistortion`, or ``(K, None)`` where there is no distortion or ``enabled``
+    (``ros.undistort``) is off. Raises :class:`UndistortionError` for one it cannot remove."""
+    if not (enabled and is_distorted(cam)):
+        return K, None
+    undistortion = Undistortion(cam)
+    return undistortion.K, undistortion
+
+
 class Undistortion:
     """Remaps ``width x height`` grey images of one camera to its rectified pinhole image."""
 
@@ -54,7 +69,7 @@ class Undistortion:
         if cam.model not in MODELS:
             raise UndistortionError(f"distortion model {cam.model!r} is not supported "
                                     f"(use {', '.join(MODELS)}, or rectified images)")
-        if cam.width <= 0 or cam.height <= 0:
+        if cam.size is None:
             raise UndistortionError(f"camera_info has no image size ({cam.width}x{cam.height})")
         K = np.asarray(cam.K, float).reshape(3, 3)
         R = np.asarray(cam.R, float).reshape(3, 3) if len(cam.R) == 9 else np.zeros((3, 3))
@@ -62,7 +77,7 @@ class Undistortion:
             R = np.eye(3)
         P = np.asarray(cam.P, float).reshape(3, 4)[:, :3] if len(cam.P) == 12 else np.zeros((3, 3))
         self.K = P.copy() if P[0, 0] > 0 and P[1, 1] > 0 else K.copy()
-        self.size = (cam.width, cam.height)
+        self.size = cam.size
         D = np.asarray(cam.D, float)
         if cam.model == EQUIDISTANT:
             self._maps = cv2.fisheye.initUndistortRectifyMap(K, D[:4], R, self.K, self.size, cv2.CV_16SC2)

@@ -34,7 +34,8 @@ from std_srvs.srv import Trigger
 from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.image_msg import ImageMessageError, decode_compressed, decode_image
 from epigraph_vo.data.odometry_msg import extrinsic_to_T
-from epigraph_vo.data.undistortion import Undistortion, UndistortionError, camera_model, is_distorted
+from epigraph_vo.data.undistortion import (Undistortion, UndistortionError, camera_model, is_distorted,
+                                           rectification)
 from epigraph_vo.ros import diagnostics
 from epigraph_vo.ros.conversions import camera_info_to_K, stamp_to_sec
 from epigraph_vo.ros.outputs import Outputs
@@ -53,9 +54,8 @@ class Frontend:
         self.cfg = None
         self.vo = self.mapper = self.outputs = None
         self._K: np.ndarray | None = None  # the intrinsics of the images the core gets (rectified)
-        self._camera = None  # the CameraInfo fields K was taken from (a change rebuilds the next two)
+        self._camera = None  # the CameraInfo fields _K was taken from (a change rebuilds _K and the next)
         self._undistortion: Undistortion | None = None  # None: the images are used as they arrive
-        self._size: tuple[int, int] | None = None  # camera_info's width x height (None: not given)
         self._waiting_image: Image | None = None  # the newest image received before any K
         self._lock = threading.Lock()  # guards the core between the worker and ~/reset
         self._worker: Worker | None = None
@@ -139,7 +139,7 @@ class Frontend:
             self.node.destroy_service(service)
         self._services = []
         self.vo = self.mapper = self.outputs = self.cfg = None
-        self._K = self._waiting_image = self._camera = self._undistortion = self._size = None
+        self._K = self._waiting_image = self._camera = self._undistortion = None
 
     # -- callbacks -----------------------------------------------------------------------------
 
@@ -153,7 +153,6 @@ class Frontend:
         if camera != self._camera:
             self._camera = camera
             self._K, self._undistortion = self._rectification(camera, K)
-            self._size = (camera.width, camera.height) if camera.width > 0 and camera.height > 0 else None
         self.stats.set(waiting_for_camera_info=False)
         if first and self._waiting_image is not None:
             # drivers publish an image and its CameraInfo with one stamp, in either order
@@ -162,20 +161,18 @@ class Frontend:
 
     def _rectification(self, camera, K: np.ndarray):
         """The images' intrinsics and their undistortion (None: none needed, or none possible)."""
-        if not is_distorted(camera):
-            return K, None
-        if not self.cfg.ros.undistort:
-            self.log.info(f"camera_info has {camera.model} distortion; ros.undistort is false, so the "
-                          "images are taken as rectified")
-            return K, None
         try:
-            undistortion = Undistortion(camera)
+            K, undistortion = rectification(camera, K, self.cfg.ros.undistort)
         except UndistortionError as exc:
             self.log.warning(f"images used as they arrive, distorted: {exc}")
             return K, None
-        self.log.info(f"undistorting {camera.width}x{camera.height} images ({camera.model}, "
-                      f"d={list(camera.D)}) before matching; their intrinsics are camera_info's P")
-        return undistortion.K, undistortion
+        if undistortion is not None:
+            self.log.info(f"undistorting {camera.width}x{camera.height} images ({camera.model}, "
+                          f"d={list(camera.D)}) before matching; their intrinsics are camera_info's P")
+        elif is_distorted(camera):
+            self.log.info(f"camera_info has {camera.model} distortion; ros.undistort is false, so the "
+                          "images are taken as rectified")
+        return K, undistortion
 
     def _on_image(self, msg: Image) -> None:
         self.stats.count(received=1)
@@ -194,13 +191,13 @@ class Frontend:
         except ImageMessageError as exc:
             self._skipped(str(exc))
             return
-        size = (gray.shape[1], gray.shape[0])
-        if self._size is not None and size != self._size:
+        size, expected = (gray.shape[1], gray.shape[0]), self._camera.size
+        if expected is not None and size != expected:
             if self._undistortion is not None:
-                self._skipped(f"it is {size[0]}x{size[1]}, camera_info is for {self._size[0]}x{self._size[1]}")
+                self._skipped(f"it is {size[0]}x{size[1]}, camera_info is for {expected[0]}x{expected[1]}")
                 return
-            self.log.warning(f"images are {size[0]}x{size[1]} but camera_info is for {self._size[0]}x"
-                             f"{self._size[1]}: its K is used as it is", throttle_duration_sec=PERIOD_S)
+            self.log.warning(f"images are {size[0]}x{size[1]} but camera_info is for {expected[0]}x"
+                             f"{expected[1]}: its K is used as it is", throttle_duration_sec=PERIOD_S)
         frame = Frame(stamp_to_sec(msg.header.stamp), gray, self._K.copy())
         worker = self._worker
         if worker is not None and not worker.put((frame, msg, self._undistortion)):
