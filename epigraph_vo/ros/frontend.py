@@ -260,22 +260,23 @@ class Frontend:
         """On the worker thread: the odometry core, then publishing."""
         for frame, msg, undistortion in items:
             try:
-                if isinstance(msg, CompressedImage):  # keyframe/image is a sensor_msgs/Image
-                    msg = grey_image_msg(frame.image, msg.header)
+                received = frame.image  # as decoded, before the undistortion
                 if undistortion is not None:  # here, off the callback: `latest` drops most frames
-                    frame = frame._replace(image=undistortion(frame.image))
-                self._process_one(frame, msg)
+                    frame = frame._replace(image=undistortion(received))
+                self._process_one(frame, msg, received)
             except Exception as exc:  # noqa: BLE001 - the node must outlive any single frame
                 if not self.node.context.ok():  # a stop request invalidated the publishers
                     return
                 self.log.error(f"frame dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=PERIOD_S)
 
-    def _process_one(self, frame: Frame, msg: Image) -> None:
+    def _process_one(self, frame: Frame, msg: Image | CompressedImage, received: np.ndarray) -> None:
         with self._lock:
             est = self.vo.process(frame)
             if est is None:  # not after the last stamp: the core dropped it and said why
                 self.stats.count(dropped_stamp=1)
                 return
+            if est.is_keyframe and isinstance(msg, CompressedImage):  # keyframe/image is an Image:
+                msg = grey_image_msg(received, msg.header)  # made for keyframes only, not every frame
             self.outputs.publish(est, msg)
         if est.lost:
             self.log.warning(f"tracking lost: {est.message}", throttle_duration_sec=PERIOD_S)

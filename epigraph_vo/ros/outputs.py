@@ -55,8 +55,10 @@ class Outputs:
         self._path.header.frame_id = self.ros.odom_frame
         self._keyframes: collections.OrderedDict[int, Odometry] = collections.OrderedDict()
 
-    def publish(self, est, image: Image) -> Odometry:
-        """Publish everything for ``est``, the estimate of ``image``; returns its odometry message."""
+    def publish(self, est, image) -> Odometry:
+        """Publish everything for ``est``, the estimate of the message ``image``; returns its
+        odometry message. Only ``image``'s header is read, except for a keyframe, whose
+        sensor_msgs/Image is republished on ``keyframe/image``."""
         self._republish_refined(est.refined_keyframes)
         odom = odometry_msg(odometry_fields(est, self._last_stamp, self.T_base_cam), image.header.stamp,
                             self.ros.odom_frame, self.ros.child_frame)
