@@ -75,7 +75,7 @@
       sigma_rot_deg: 0.5  # 1-sigma rotation noise of a relative pose with 100 inliers
       sigma_trans_rel: 0.1  # 1-sigma translation noise, as a fraction of the step length
       lost_sigma: 1000.0  # 1-sigma (m, rad) reported while tracking is lost
-      max_gap_s: 1.0  # a longer gap between stamps is a break: nothing is extrapolated over it, the frame after it is lost and starts a new keyframe
+      max_gap_s: 1.0  # a longer gap between stamps is a break: nothing is extrapolated over it, the frame after it is lost and starts a new keyframe; two frames this far back in a row are another stream (a looped bag): a new trajectory
       overlap: false  # replay: describe frame k+1 on a second thread while frame k is solved (the same poses)
     ros:  # the ROS 2 node
       image_topic: camera/image_raw  # sensor_msgs/Image in (grey, colour, Bayer, yuv422: data/image_msg.py)

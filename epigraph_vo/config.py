@@ -318,7 +318,8 @@ class OdometryConfig:
                                    gt=0.0)
     lost_sigma: float = param(1000.0, "1-sigma (m, rad) reported while tracking is lost", gt=0.0)
     max_gap_s: float = param(1.0, "a longer gap between stamps is a break: nothing is extrapolated "
-                             "over it, the frame after it is lost and starts a new keyframe", gt=0.0)
+                             "over it, the frame after it is lost and starts a new keyframe; two frames this far "
+                             "back in a row are another stream (a looped bag): a new trajectory", gt=0.0)
     overlap: bool = param(False, "replay: describe frame k+1 on a second thread while frame k is "
                           "solved (the same poses)")
 

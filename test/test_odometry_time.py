@@ -73,8 +73,25 @@ def test_stale_and_duplicate_stamps_are_dropped_with_one_warning_each(sample, ca
     warnings = [r.getMessage() for r in caplog.records]
     assert sum("stale frame dropped" in w for w in warnings) == 1  # throttled: once per kind
     assert sum("duplicate frame dropped" in w for w in warnings) == 1
-    assert not any(e.lost for e in kept)
+    assert not any(e.lost or e.restarted for e in kept)  # 2 s back, then 1.6 s on: not a stream
     assert_steps_bounded(kept, truth, [f.stamp for f in frames[:12]])
+
+
+def test_a_looped_stream_starts_a_new_trajectory_where_a_second_frame_confirms_the_jump(sample, caplog):
+    """A bag played with --loop: its stamps start again. Dropping every frame as stale until they
+    pass the last one would stop the odometry for the length of the bag."""
+    frames, truth = sample
+    vo = classical(max_gap_s=1.0)
+    assert not any(vo.process(f).lost for f in frames[:16])
+    with caplog.at_level(logging.WARNING, logger="epigraph_vo.odometry.visual_odometry"):
+        assert vo.process(frames[0]) is None  # 1.5 s back: stale until the next frame says otherwise
+        again = [vo.process(f) for f in frames[1:10]]
+    assert again[0].restarted and again[0].tracked_by == "first frame" and not again[0].lost
+    assert "jumped back 1.400 s" in again[0].message
+    np.testing.assert_allclose(again[0].T_odom_cam, np.eye(4))  # a new trajectory, at the origin
+    assert not any(e.restarted or e.lost for e in again[1:])
+    assert_steps_bounded(again, truth, [f.stamp for f in frames[1:10]])
+    assert sum("stamps jumped back" in r.getMessage() for r in caplog.records) == 1
 
 
 def test_a_solver_exception_is_a_warning_with_its_type_once_per_kind(sample, caplog, monkeypatch):
@@ -135,3 +152,16 @@ def test_warm_up_changes_no_estimate(sample):
         a, b = cold.process(f), warm.process(f)
         np.testing.assert_array_equal(a.T_odom_cam, b.T_odom_cam)
         assert a.is_keyframe == b.is_keyframe and a.n_inliers == b.n_inliers
+
+
+def test_replay_refuses_two_streams_in_one_input_and_writes_nothing(sample, tmp_path):
+    """The node starts a new trajectory where the stamps jump back; replay evaluates one stream
+    against one ground truth, so it names the frame and stops before writing anything."""
+    from epigraph_vo.apps.pipeline import OdometryPipeline, PipelineError
+
+    frames, _ = sample
+    cfg = config.from_dict({"solver": {"method": "magsac"}})
+    pipeline = OdometryPipeline(frames[:14] + frames[:4], cfg, tmp_path / "run", progress=False)
+    with pytest.raises(PipelineError, match=r"frame 14 \(t=.*\): the stamps jumped back .*split it$"):
+        pipeline.run()
+    assert list(tmp_path.iterdir()) == []

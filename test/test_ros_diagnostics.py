@@ -4,7 +4,7 @@ refined keyframes with their stamps, and the parameters that shape the interface
 ros.publish_tf: false) do what they say.
 
 One node serves the module, in order: tracking (OK), black frames (WARN, lost), a 100 Hz burst
-(WARN, dropping), silence (ERROR).
+(WARN, dropping), the sample played again from its start (WARN, restarted), silence (ERROR).
 """
 
 import numpy as np
@@ -185,6 +185,32 @@ def test_a_burst_is_bounded_by_the_queue_and_the_odometry_stays_sane(node, sampl
                                b.pose.pose.position.z - a.pose.pose.position.z])
         true = np.linalg.norm(truth[index[round(stamp_s(b), 6)]] - truth[index[round(stamp_s(a), 6)]])
         assert step <= 3.0 * true + 1e-6, (stamp_s(b), step, true)
+
+
+def test_a_looped_bag_restarts_the_trajectory_and_says_so(node, sample):
+    """`ros2 bag play --loop`: the stamps start again. The node starts a new trajectory at the
+    origin (its path too) instead of dropping the whole next loop as stale, and /diagnostics says why."""
+    proc, peer, log = node
+    frames, truth = sample
+    start, before = len(peer.diagnostics), len(peer.odom)
+    peer.publish_frame(frames[0].image, frames[0].K, frames[0].stamp)  # seconds before the last frame: held as stale
+    peer.spin_for(0.5)
+    publish_in_step(peer, frames[1:12], log)  # the next frame confirms another stream
+    loop = peer.odom[before:]
+    assert [stamp_s(m) for m in loop] == pytest.approx([f.stamp for f in frames[1:12]], abs=1e-6)
+    first = loop[0].pose.pose.position
+    assert np.linalg.norm([first.x, first.y, first.z]) < 1e-9, log.read_text()
+    for i, (a, b) in enumerate(zip(loop, loop[1:]), start=1):
+        step = np.linalg.norm([b.pose.pose.position.x - a.pose.pose.position.x,
+                               b.pose.pose.position.y - a.pose.pose.position.y,
+                               b.pose.pose.position.z - a.pose.pose.position.z])
+        assert step <= 3.0 * np.linalg.norm(truth[i + 1] - truth[i]) + 1e-6, (i, step)
+    peer.wait_for(lambda: len(peer.paths) and len(peer.paths[-1].poses) == 11, timeout=5.0)
+    assert len(peer.paths[-1].poses) == 11  # the path starts again with the trajectory
+    warn = wait_for_level(peer, start, WARN)
+    assert warn is not None and warn.message.startswith("trajectory restarted"), log.read_text()
+    assert {kv.key: kv.value for kv in warn.values}["trajectories restarted (stamps jumped back)"] == "1"
+    assert "stamps jumped back" in log.read_text()
 
 
 def test_silence_is_an_error_after_t_seconds(node):

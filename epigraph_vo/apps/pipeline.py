@@ -17,6 +17,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from epigraph_vo import config as config_mod
+from epigraph_vo.errors import EpigraphError
 from epigraph_vo.files import FOLDER, atomic_path, check_output
 from epigraph_vo.odometry.estimate import OdometryEstimate
 
@@ -69,6 +70,10 @@ def summarize_ms(values: Sequence[float]) -> dict:
         return {"n": 0}
     return {"n": int(v.size), "mean": float(v.mean()), "median": float(np.median(v)),
             "p90": float(np.percentile(v, 90)), "max": float(v.max())}
+
+
+class PipelineError(EpigraphError):
+    """An input the pipeline cannot evaluate as one trajectory."""
 
 
 class OdometryPipeline:
@@ -128,6 +133,11 @@ class OdometryPipeline:
                     elapsed, tic = 1e3 * (now - tic), now
                     if est is None:  # a stale or duplicate stamp: dropped, as the node drops it
                         continue
+                    if est.restarted:  # the node starts a new trajectory; one evaluation needs one stream
+                        raise PipelineError(f"{getattr(self.frames, 'path', 'the input')}: frame "
+                                            f"{len(self.estimates)} (t={est.stamp:.3f}): the stamps jumped back before it"
+                                            ": two streams in one input (a bag recorded twice?); replay "
+                                            "evaluates one, so split it")
                     est.timing_ms["frame"] = elapsed
                     self.estimates.append(est)
                     if est.lost:

@@ -33,6 +33,8 @@ class OdometryEstimate:
     solver's pose against the keyframe, against the previous frame or on the matches guided by
     the predicted motion, a runner-up of the solver's, the predicted motion refined; the first
     frame of a stream, or lost.
+    restarted: the first frame of another stream, where the stamps jumped back (a looped or
+    restarted bag): the core reset, and this pose starts a new trajectory at the origin.
     """
 
     stamp: float
@@ -53,3 +55,4 @@ class OdometryEstimate:
     kf_covariance: np.ndarray | None = None
     refined_keyframes: dict = field(default_factory=dict)
     tracked_by: str = "first frame"
+    restarted: bool = False

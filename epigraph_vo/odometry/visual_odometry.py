@@ -35,6 +35,11 @@ Time is the frames' capture stamps, which must increase:
 - a frame whose stamp is not after the last one (stale, a duplicate, or not a number) is dropped
   (``process`` returns None, a throttled warning says why) and changes nothing, so no estimate is
   ever older than the one before it;
+- a jump back by more than ``odometry.max_gap_s`` that the next frame confirms (it follows the
+  jump within ``max_gap_s`` and is still before the last frame) is another stream: a looped or
+  restarted bag, a simulator reset. The core resets as ``~/reset`` does and the confirming frame
+  starts a new trajectory at the origin, flagged ``restarted`` (the frame that jumped is dropped).
+  A single old frame is only stale;
 - a gap longer than ``odometry.max_gap_s`` is a break: nothing is extrapolated over it (no
   constant-velocity prediction, no speed times the gap). The frame after it keeps the last pose,
   is flagged ``lost`` with the lost covariance, and starts a new keyframe there, so tracking
@@ -138,6 +143,7 @@ class VisualOdometry:
         self._road_pitch.clear()
         self._frame_id = 0
         self._last_stamp: float | None = None
+        self._jumped_to: float | None = None  # the stamp of a frame that jumped back, until confirmed
         self._last_T = np.eye(4)
         self._last_cov = np.zeros((6, 6))
         self._velocity: tuple[np.ndarray, float] | None = None  # (T_delta, dt) of the last good step
@@ -185,7 +191,12 @@ class VisualOdometry:
         frame is dropped). Never raises."""
         t0 = time.perf_counter()
         stamp = _stamp_of(frame)
-        if not self._in_order(stamp):
+        jump = self._jump_back(stamp)
+        if jump is not None:
+            self.reset()
+            log.warning("odometry: stamps jumped back %.3f s (a bag looped or restarted?): another stream; "
+                        "a new trajectory starts at the origin", jump)
+        elif not self._in_order(stamp):
             return None
         self._frame_id += 1
         gap = stamp - self._last_stamp if self._last_stamp is not None else 0.0
@@ -212,6 +223,9 @@ class VisualOdometry:
             est = self._lost(stamp, f"internal error: {type(exc).__name__}: {exc}")
         if broken:
             self._flag_break(est, gap)
+        if jump is not None:
+            est.restarted = True
+            est.message = f"stamps jumped back {jump:.3f} s: a new trajectory starts here"
         est.frame_id, est.refined_keyframes = self._frame_id, refined
         est.timing_ms["total"] = ms_since(t0)
         return est
@@ -556,6 +570,20 @@ class VisualOdometry:
         if self.record_keyframes:
             self.keyframe_poses.update(moved)
         return moved
+
+    def _jump_back(self, stamp: float) -> float | None:
+        """How far the stamps jumped back (s) where ``stamp`` confirms another stream, else None.
+
+        A frame more than ``odometry.max_gap_s`` before the last one is remembered; the next one
+        confirms it when it follows it within ``max_gap_s`` and is still before the last frame."""
+        last, jumped_to, max_gap = self._last_stamp, self._jumped_to, self.config.odometry.max_gap_s
+        if last is None or not np.isfinite(stamp) or stamp >= last:
+            self._jumped_to = None
+            return None
+        if jumped_to is not None and 0.0 < stamp - jumped_to <= max_gap:
+            return last - stamp
+        self._jumped_to = stamp if last - stamp > max_gap else None
+        return None
 
     def _in_order(self, stamp: float) -> bool:
         """False (with a throttled warning) for a stamp that is not a number or not after the last."""

@@ -33,6 +33,7 @@ class Snapshot:
     processed: int = 0
     dropped_queue: int = 0  # images pushed out of a full queue
     dropped_stamp: int = 0  # images whose stamp was not after the last (stale, duplicate)
+    restarts: int = 0  # new trajectories where the stamps jumped back (a looped bag)
     skipped: int = 0  # images that could not be used: encoding, layout, size (last_skipped: why)
     last_skipped: str = ""
     lost: int = 0
@@ -110,6 +111,8 @@ def health(now: Snapshot, before: Snapshot, lost_frames: int, idle_s: float,
         dropped += now.dropped_queue - before.dropped_queue
     if now.lost_in_a_row >= lost_frames:
         return WARN, f"tracking lost for {now.lost_in_a_row} frames"
+    if now.restarts > before.restarts:  # its jumped frame is among the dropped, and this says why
+        return WARN, "trajectory restarted at the origin: the stamps jumped back (a looped bag?)"
     if dropped > 0:
         return WARN, f"dropping frames: {dropped} since the last report"
     if skipped > 0:
@@ -134,6 +137,7 @@ def key_values(now: Snapshot, before: Snapshot, solver: str, ba: bool) -> list[t
         ("frames processed", str(now.processed)),
         ("frames dropped (queue full)", str(now.dropped_queue)),
         ("frames dropped (stamp not increasing)", str(now.dropped_stamp)),
+        ("trajectories restarted (stamps jumped back)", str(now.restarts)),
         ("images skipped (unusable)", str(now.skipped)),
         ("last image skipped because", now.last_skipped or "n/a"),
         ("frames lost", str(now.lost)),

@@ -19,7 +19,8 @@ worker (:mod:`epigraph_vo.data.undistortion`, ``ros.undistort``). A callback tha
 did not foresee logs it and the node goes on (``_guarded``).
 
 Only what is about messages and queues lives here. What is about time itself (stale and
-duplicate stamps, gaps) is decided by the core, as in ``replay``.
+duplicate stamps, gaps, a looped bag's jump back) is decided by the core, as in ``replay``; where
+the core starts a new trajectory, the outputs start again with it.
 """
 from __future__ import annotations
 
@@ -275,6 +276,9 @@ class Frontend:
             if est is None:  # not after the last stamp: the core dropped it and said why
                 self.stats.count(dropped_stamp=1)
                 return
+            if est.restarted:  # another stream (a looped bag): the path and the twist start again
+                self.outputs.reset()
+                self.stats.count(restarts=1)
             if est.is_keyframe and isinstance(msg, CompressedImage):  # keyframe/image is an Image:
                 msg = grey_image_msg(received, msg.header)  # made for keyframes only, not every frame
             self.outputs.publish(est, msg)
