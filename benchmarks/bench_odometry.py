@@ -4,6 +4,8 @@
   python benchmarks/bench_odometry.py latency  [--frames 200]   # per-stage latency, sift at 640x192
   python benchmarks/bench_odometry.py rss      [--frames 1000] [--size 1241 376]  # vo_node peak RSS over N frames
   python benchmarks/bench_odometry.py ba       [--frames 300]   # replay ATE without and with local BA
+  python benchmarks/bench_odometry.py rate     [--frames 200] [--sequence PATH] [--size W H]  # vo_node's rate,
+                                                                 # per solver, without and with odometry.overlap
   ... [--set solver.model=gcn3gat/nullspace]                     # config overrides for every replay
 
 Every solver runs on the same frames in the same process, so the network is compared with
@@ -181,24 +183,106 @@ def rss(args) -> None:
           f"| {(max(warm) - warm[0]) / 1024:.1f} |")
 
 
-def main() -> None:
+RATE_IN_FLIGHT = 3  # images sent ahead of the node's odometry: a next image always waits, the queue stays short
+RATE_WARMUP = 5  # odometry messages before the clock starts (the first keyframes, the allocator)
+
+
+def rate(args) -> None:
+    """vo_node's processing rate over DDS (``every_frame``, reliable images): ``--frames``
+    images of ``--sequence`` (a bag or a dataset folder; default the sample bag), resized to
+    ``--size`` where given and looped with increasing stamps, per solver and without and with
+    ``odometry.overlap``, every node started afresh in the same run."""
+    from tqdm import tqdm
+
+    from epigraph_vo import config
+    from epigraph_vo.commands.replay import load_sequence
+
+    from epigraph_vo.errors import EpigraphError
+
+    try:
+        frames = [resized(f, args.size) for f in load_sequence(str(args.sequence or SAMPLE_BAG), config.from_dict({}))[0]]
+    except EpigraphError as exc:
+        print(f"bench_odometry: {exc}", file=sys.stderr)
+        return 2
+    variants = [(method, overlap) for method in ("magsac", "poselib", None) for overlap in (False, True)]
+    rows = [(method, overlap, node_rate(frames, args.frames, method, overlap))
+            for method, overlap in tqdm(variants, desc="vo_node runs", unit="run")]
+    h, w = frames[0].image.shape
+    base = rows[0][2]
+    print(f"| solver | odometry.overlap | frames | {w}x{h}: processed [Hz] | ms per frame | rate / MAGSAC++ without |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for method, overlap, hz in rows:
+        print(f"| {method or 'default'} | {str(overlap).lower()} | {args.frames} | {hz:.1f} | {1e3 / hz:.1f} | {hz / base:.2f} |")
+
+
+def node_rate(frames: list, n: int, method: str | None, overlap: bool) -> float:
+    """Odometry messages per second of one vo_node over ``n`` images, after the warm-up."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    sys.path.insert(0, str(ROOT / "test"))
+    from ros_harness import Peer  # the tests' rclpy peer
+
+    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
+
+    domain = random.randint(1, 200)
+    os.environ.update(ros_env(domain))
+    params = ["ros.processing_policy:=every_frame", "ros.image_qos_reliability:=reliable",
+              "ros.image_qos_depth:=100", f"odometry.overlap:={str(overlap).lower()}"]
+    params += [f"solver.method:={method}"] if method else []
+    params += [f"{k}:={v}" for k, v in OVERRIDES.items()]
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = start_vo_node(domain, Path(tmp) / "node.log", params)
+        rclpy.init()
+        peer = Peer(QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
+        arrivals: list[float] = []
+        peer.node.create_subscription(Odometry, "odom", lambda _: arrivals.append(time.perf_counter()), 100)
+        try:
+            if not peer.wait_for_node(90.0):
+                raise SystemExit(f"vo_node did not start:\n{(Path(tmp) / 'node.log').read_text()}")
+            period = frames[-1].stamp - frames[0].stamp + 0.1
+            for i in range(n):
+                f = frames[i % len(frames)]
+                peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
+                peer.wait_for(lambda: len(arrivals) > i - RATE_IN_FLIGHT, timeout=30.0)
+            peer.wait_for(lambda: len(arrivals) >= n, timeout=60.0)
+        finally:
+            peer.destroy()
+            rclpy.try_shutdown()
+            stop(proc)
+    if len(arrivals) < n:
+        raise SystemExit(f"vo_node published {len(arrivals)} of {n} odometry messages")
+    return (n - 1 - RATE_WARMUP) / (arrivals[-1] - arrivals[RATE_WARMUP])
+
+
+def main() -> int | None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=("accuracy", "latency", "rss", "ba"))
+    parser.add_argument("what", choices=("accuracy", "latency", "rss", "ba", "rate"))
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--seed", type=int, default=42)
     parser.add_argument("--warmup", type=int, default=100)
     parser.add_argument("--size", type=int, nargs=2, default=None, metavar=("W", "H"),
-                        help="rss: resize the frames to W x H px (e.g. 1241 376, KITTI's size)")
+                        help="rss, rate: resize the frames to W x H px (e.g. 1241 376, KITTI's size)")
+    parser.add_argument("--sequence", type=Path, default=None,
+                        help="rate: a bag or dataset folder (default: the sample bag)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="config override for every replay, e.g. solver.model=gcn3gat/nullspace")
     args = parser.parse_args()
     from epigraph_vo import config
-    OVERRIDES.update(config.parse_overrides(args.overrides))
-    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000, "ba": 300}[args.what]
+    from epigraph_vo.errors import EpigraphError
+    try:
+        OVERRIDES.update(config.parse_overrides(args.overrides))
+    except EpigraphError as exc:
+        print(f"bench_odometry: {exc}", file=sys.stderr)
+        return 2
+    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000, "ba": 300, "rate": 200}[args.what]
     import logging
     logging.basicConfig(level=logging.WARNING)
     t0 = time.time()
-    {"accuracy": accuracy, "latency": latency, "rss": rss, "ba": ba}[args.what](args)
+    status = {"accuracy": accuracy, "latency": latency, "rss": rss, "ba": ba, "rate": rate}[args.what](args)
+    if status:
+        return status
     print(f"\n({args.what}: {time.time() - t0:.0f} s; {os.cpu_count()} cores)", file=sys.stderr)
 
 

@@ -76,7 +76,7 @@
       sigma_trans_rel: 0.1  # 1-sigma translation noise, as a fraction of the step length
       lost_sigma: 1000.0  # 1-sigma (m, rad) reported while tracking is lost
       max_gap_s: 1.0  # a longer gap between stamps is a break: nothing is extrapolated over it, the frame after it is lost and starts a new keyframe; two frames this far back in a row are another stream (a looped bag): a new trajectory
-      overlap: false  # replay: describe frame k+1 on a second thread while frame k is solved (the same poses)
+      overlap: false  # describe the next frame on a second thread while this one is solved, in replay and the node (the same poses): sooner where a core is free, slower on a loaded one
     ros:  # the ROS 2 node
       image_topic: camera/image_raw  # sensor_msgs/Image in (grey, colour, Bayer, yuv422: data/image_msg.py)
       camera_info_topic: camera/camera_info  # sensor_msgs/CameraInfo in (K, and the distortion with P)

@@ -320,8 +320,9 @@ class OdometryConfig:
     max_gap_s: float = param(1.0, "a longer gap between stamps is a break: nothing is extrapolated "
                              "over it, the frame after it is lost and starts a new keyframe; two frames this far "
                              "back in a row are another stream (a looped bag): a new trajectory", gt=0.0)
-    overlap: bool = param(False, "replay: describe frame k+1 on a second thread while frame k is "
-                          "solved (the same poses)")
+    overlap: bool = param(False, "describe the next frame on a second thread while this one is "
+                          "solved, in replay and the node (the same poses): sooner where a core is "
+                          "free, slower on a loaded one")
 
 
 @dataclass

@@ -44,6 +44,11 @@ class Worker:
             self._wake.notify()
         return not dropped
 
+    def peek(self):
+        """The item the next wake-up takes first (the oldest queued), or None; it stays queued."""
+        with self._wake:
+            return self._queue[0] if self._queue else None
+
     def clear(self) -> None:
         with self._wake:
             self._queue.clear()

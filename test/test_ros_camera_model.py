@@ -91,3 +91,43 @@ def test_the_compressed_transport_is_decoded_and_keyframes_are_published_as_imag
         assert (first.height, first.width) == frames[0].image.shape
         stamps = {round(f.stamp, 6) for f in frames}
         assert all(round(k.header.stamp.sec + 1e-9 * k.header.stamp.nanosec, 6) in stamps for k in keyframes)
+
+
+def test_with_overlap_the_next_image_is_undistorted_and_described_ahead_for_the_same_poses(tmp_path, distorted_frames):
+    """odometry.overlap in the node: while the worker solves one image, the core's prefetch thread
+    undistorts and describes the one queued after it. The poses are those of the core run on the
+    same images one at a time, and /diagnostics counts the frames that were described ahead."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from epigraph_vo import config
+    from epigraph_vo.data.frame import Frame
+    from epigraph_vo.data.undistortion import Undistortion, camera_model
+    from epigraph_vo.odometry import VisualOdometry
+
+    frames = distorted_frames[:20]
+    log = tmp_path / "vo_node.log"
+    params = ["ros.processing_policy:=every_frame", "solver.method:=magsac", "odometry.overlap:=true",
+              "ros.image_qos_reliability:=reliable", "ros.image_qos_depth:=100"]
+    camera = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    with node_session(log, params, image_qos=camera) as (proc, peer, _):
+        diagnostics = peer.record(DiagnosticArray, "/diagnostics")
+        assert peer.wait_for_node(60.0), log.read_text()
+        for f in frames:  # a burst: the images queue, so each has one waiting behind it
+            stamp = peer.stamp(f.stamp)
+            info = peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], stamp)
+            info.distortion_model, info.d = "plumb_bob", D
+            info.p = np.hstack([f.K, np.zeros((3, 1))]).reshape(-1).tolist()
+            peer.info_pub.publish(info)
+            peer.image_pub.publish(peer.image(f.image, stamp))
+            peer.spin_for(0.01)
+        assert peer.wait_for(lambda: len(peer.odom) == len(frames), timeout=60.0), log.read_text()
+        peer.spin_for(1.5)
+    undistort = Undistortion(camera_model(info))
+    vo = VisualOdometry(config.from_dict({"solver": {"method": "magsac"}}))
+    reference = [vo.process(Frame(f.stamp, undistort(f.image), undistort.K)) for f in frames]
+    for msg, est in zip(peer.odom, reference, strict=True):
+        p = msg.pose.pose.position
+        np.testing.assert_allclose([p.x, p.y, p.z], est.T_odom_cam[:3, 3], atol=1e-9)
+    values = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+    assert int(values["frames described ahead (odometry.overlap)"]) >= len(frames) // 2, values

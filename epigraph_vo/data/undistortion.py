@@ -9,6 +9,7 @@ them) and remaps every image of that camera. The rectified image's intrinsics ar
 """
 from __future__ import annotations
 
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -104,3 +105,25 @@ def through_lens(image: np.ndarray, K: np.ndarray, D) -> np.ndarray:
     raw = np.stack([xx.ravel(), yy.ravel()], axis=1)[:, None, :]
     pinhole = cv2.undistortPoints(raw, K, np.asarray(D, float), P=K).reshape(h, w, 2)
     return cv2.remap(image, pinhole[..., 0], pinhole[..., 1], cv2.INTER_LINEAR)
+
+
+class ReceivedFrame:
+    """A frame as it arrived (``stamp``, ``K``, the image as decoded: ``received``) whose
+    ``image``, undistorted where ``undistortion`` is given, is made on first use and once, on
+    whichever thread needs it first: the node's worker, or the odometry's prefetch thread
+    (``odometry.overlap``). It stands in for a :class:`~epigraph_vo.data.frame.Frame`."""
+
+    __slots__ = ("stamp", "K", "received", "_undistortion", "_image", "_lock")
+
+    def __init__(self, stamp: float, received: np.ndarray, K: np.ndarray, undistortion: Undistortion | None):
+        self.stamp, self.K, self.received, self._undistortion = stamp, K, received, undistortion
+        self._image = received if undistortion is None else None
+        self._lock = threading.Lock()
+
+    @property
+    def image(self) -> np.ndarray:
+        if self._image is None:
+            with self._lock:
+                if self._image is None:
+                    self._image = self._undistortion(self.received)
+        return self._image

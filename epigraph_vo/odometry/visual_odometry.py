@@ -175,8 +175,9 @@ class VisualOdometry:
         with self._prefetch_lock:
             if self._describer is None:
                 self._describer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vo_describe")
-            image = getattr(frame, "image", None)
-            self._prefetched.append((frame, self._describer.submit(self.matcher.describe, image)))
+            if len(self._prefetched) == self._prefetched.maxlen:  # a node's `latest` skipped it
+                self._prefetched[0][1].cancel()  # not described at all where it has not started
+            self._prefetched.append((frame, self._describer.submit(_describe, self.matcher, frame)))
 
     def close(self) -> None:
         """Stop the prefetch thread (waits for a description in progress)."""
@@ -205,11 +206,12 @@ class VisualOdometry:
             self._break()
         refined: dict[int, np.ndarray] = {}
         usable = None  # the frame's (image, K) once they have passed their checks
+        waited = None  # ms spent waiting for the features described ahead (odometry.overlap)
         try:
             refined = self._apply_refinements()
             image, K = _checked_image_and_K(frame)
             usable = (image, K)
-            self._adopt_prefetched(frame)
+            waited = self._adopt_prefetched(frame)
             if self.keyframes.newest is None:
                 est = self._initialize(stamp, image, K)
             else:
@@ -227,6 +229,8 @@ class VisualOdometry:
             est.restarted = True
             est.message = f"stamps jumped back {jump:.3f} s: a new trajectory starts here"
         est.frame_id, est.refined_keyframes = self._frame_id, refined
+        if waited is not None:  # only frames described ahead have it
+            est.timing_ms["prefetch_wait"] = waited
         est.timing_ms["total"] = ms_since(t0)
         return est
 
@@ -526,21 +530,24 @@ class VisualOdometry:
         """Only ``ground_plane`` falls back on the keyframes' landmarks: no other policy needs them."""
         return self.scale.policy == "ground_plane" and self.config.odometry.landmark_scale
 
-    def _adopt_prefetched(self, frame) -> None:
+    def _adopt_prefetched(self, frame) -> float | None:
         """Hand the features ``prefetch`` computed for this frame to the matcher's cache; the
-        prefetches before it will never be used."""
+        prefetches before it will never be used. Returns how long it waited for them (ms), or
+        None where the frame was not described ahead."""
         with self._prefetch_lock:
             if not any(f is frame for f, _ in self._prefetched):
-                return
+                return None
             while self._prefetched[0][0] is not frame:
                 self._prefetched.popleft()
             _, pending = self._prefetched.popleft()
+        t0 = time.perf_counter()
         try:
             described = pending.result()
         except Exception:  # noqa: BLE001 - the matcher describes it again, and reports why
             log.debug("odometry: prefetched description failed", exc_info=True)
-            return
+            return None
         self.matcher.remember(self._frame_id, described)
+        return ms_since(t0)
 
     def _start_keyframe(self, stamp: float, image: np.ndarray, K: np.ndarray, T: np.ndarray) -> None:
         """This frame, at pose ``T``, becomes the keyframe tracking (and the mapper) starts from."""
@@ -669,6 +676,11 @@ def relative_pose_with_length(R: np.ndarray, t: np.ndarray, length: float) -> np
     n = np.linalg.norm(t)
     t = t / n * length if n > 0 else np.zeros(3)
     return invert(make_pose(R, t))
+
+
+def _describe(matcher, frame):
+    """The prefetch thread's work: the frame's image (a node's is undistorted on first use), described."""
+    return matcher.describe(getattr(frame, "image", None))
 
 
 def _stamp_of(frame) -> float:

@@ -40,6 +40,7 @@ class Snapshot:
     lost_in_a_row: int = 0
     by_fallback: int = 0  # poses from past the first two references: guided, a runner-up, the motion model
     by_motion_model: int = 0  # poses that are the predicted motion refined (OdometryEstimate.tracked_by)
+    described_ahead: int = 0  # odometry.overlap: frames whose features the prefetch thread had ready
     last_tracked_by: str = ""
     waiting_for_camera_info: bool = False
     last_processed: float = 0.0  # monotonic s; activation time until the first frame
@@ -78,6 +79,7 @@ class FrontendStats:
             s.lost_in_a_row = s.lost_in_a_row + 1 if est.lost else 0
             s.by_fallback += int(est.tracked_by in FALLBACKS)
             s.by_motion_model += int(est.tracked_by == "predicted motion")
+            s.described_ahead += int("prefetch_wait" in est.timing_ms)
             s.last_tracked_by = est.tracked_by
             s.last_processed = time.monotonic()
             s.last_inliers = est.n_inliers
@@ -126,7 +128,8 @@ def rate(now: Snapshot, before: Snapshot, key: str) -> float:
     return (getattr(now, key) - getattr(before, key)) / dt if dt > 0 else 0.0
 
 
-def key_values(now: Snapshot, before: Snapshot, solver: str, ba: bool) -> list[tuple[str, str]]:
+def key_values(now: Snapshot, before: Snapshot, solver: str, ba: bool,
+               overlap: bool = False) -> list[tuple[str, str]]:
     """The DiagnosticStatus values, in the order a reader scans them."""
     values = [
         ("input rate (Hz)", f"{rate(now, before, 'received'):.2f}"),
@@ -151,6 +154,8 @@ def key_values(now: Snapshot, before: Snapshot, solver: str, ba: bool) -> list[t
     ]
     if ba:
         values.append(("BA window time (ms)", f"{now.ba_window_ms:.1f}"))
+    if overlap:
+        values.append(("frames described ahead (odometry.overlap)", str(now.described_ahead)))
     return values
 
 

@@ -14,9 +14,11 @@ frames are dropped under load); ``every_frame`` queues images in order, at most
 ``ros.queue_frames`` (then the oldest is dropped, with a throttled warning).
 
 An image is decoded in its callback (:mod:`epigraph_vo.data.image_msg`: every encoding, or the
-compressed transport) and, where its CameraInfo gives a lens distortion, undistorted on the
-worker (:mod:`epigraph_vo.data.undistortion`, ``ros.undistort``). A callback that meets what it
-did not foresee logs it and the node goes on (``_guarded``).
+compressed transport) and, where its CameraInfo gives a lens distortion, undistorted off the
+callback (:mod:`epigraph_vo.data.undistortion`, ``ros.undistort``): on the worker, or with
+``odometry.overlap`` on the core's prefetch thread, which describes the image next in line while
+the worker solves the one before it (as ``replay`` does). A callback that meets what it did not
+foresee logs it and the node goes on (``_guarded``).
 
 Only what is about messages and queues lives here. What is about time itself (stale and
 duplicate stamps, gaps, a looped bag's jump back) is decided by the core, as in ``replay``; where
@@ -32,11 +34,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_srvs.srv import Trigger
 
-from epigraph_vo.data.frame import Frame
 from epigraph_vo.data.image_msg import ImageMessageError, decode_compressed, decode_image
 from epigraph_vo.data.odometry_msg import extrinsic_to_T
-from epigraph_vo.data.undistortion import (Undistortion, UndistortionError, camera_model, is_distorted,
-                                           rectification)
+from epigraph_vo.data.undistortion import (ReceivedFrame, Undistortion, UndistortionError, camera_model,
+                                           is_distorted, rectification)
 from epigraph_vo.ros import diagnostics
 from epigraph_vo.ros.conversions import camera_info_to_K, stamp_to_sec
 from epigraph_vo.ros.outputs import Outputs
@@ -60,6 +61,8 @@ class Frontend:
         self._waiting_image: Image | None = None  # the newest image received before any K
         self._lock = threading.Lock()  # guards the core between the worker and ~/reset
         self._worker: Worker | None = None
+        self._prefetching = threading.Lock()  # the callback and the worker both hand the next image on
+        self._prefetched: ReceivedFrame | None = None  # the last image handed to the core's prefetch
         self._subscriptions: list = []
         self._services: list = []
         self._timer = None
@@ -131,6 +134,8 @@ class Frontend:
     def cleanup(self) -> None:
         """Free the core (the model), the publishers and the service."""
         self.deactivate()
+        if self.vo is not None:
+            self.vo.close()  # the prefetch thread (odometry.overlap)
         if self.mapper is not None:
             self.mapper.close()
         if self.outputs is not None:
@@ -199,10 +204,13 @@ class Frontend:
                 return
             self.log.warning(f"images are {size[0]}x{size[1]} but camera_info is for {expected[0]}x"
                              f"{expected[1]}: its K is used as it is", throttle_duration_sec=PERIOD_S)
-        frame = Frame(stamp_to_sec(msg.header.stamp), gray, self._K.copy())
+        frame = ReceivedFrame(stamp_to_sec(msg.header.stamp), gray, self._K.copy(), self._undistortion)
         worker = self._worker
-        if worker is not None and not worker.put((frame, msg, self._undistortion)):
+        if worker is None:
+            return
+        if not worker.put((frame, msg)):
             self._dropped_from_queue()
+        self._prefetch_next()  # where this image is next in line (the worker busy, nothing else waiting)
 
     def _skipped(self, why: str) -> None:
         """An image that cannot be used: a throttled warning, and /diagnostics counts it and says why."""
@@ -257,20 +265,33 @@ class Frontend:
 
     # -- worker --------------------------------------------------------------------------------
 
+    def _prefetch_next(self) -> None:
+        """``odometry.overlap``: hand the image next in line to the core's prefetch, once; it is
+        undistorted and described on the core's second thread while the worker solves the one
+        before it. Called as an image is queued and as the worker takes one (``every_frame``)."""
+        worker = self._worker
+        if not self.cfg.odometry.overlap or worker is None:
+            return
+        with self._prefetching:
+            item = worker.peek()
+            if item is None or item[0] is self._prefetched:
+                return
+            self._prefetched = item[0]
+            self.vo.prefetch(item[0])
+
     def _process(self, items) -> None:
         """On the worker thread: the odometry core, then publishing."""
-        for frame, msg, undistortion in items:
+        for frame, msg in items:
             try:
-                received = frame.image  # as decoded, before the undistortion
-                if undistortion is not None:  # here, off the callback: `latest` drops most frames
-                    frame = frame._replace(image=undistortion(received))
-                self._process_one(frame, msg, received)
+                self._prefetch_next()
+                frame.image  # undistorted here, off the callback (`latest` drops most images), unless prefetched
+                self._process_one(frame, msg, frame.received)
             except Exception as exc:  # noqa: BLE001 - the node must outlive any single frame
                 if not self.node.context.ok():  # a stop request invalidated the publishers
                     return
                 self.log.error(f"frame dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=PERIOD_S)
 
-    def _process_one(self, frame: Frame, msg: Image | CompressedImage, received: np.ndarray) -> None:
+    def _process_one(self, frame: ReceivedFrame, msg: Image | CompressedImage, received: np.ndarray) -> None:
         with self._lock:
             est = self.vo.process(frame)
             if est is None:  # not after the last stamp: the core dropped it and said why
@@ -299,7 +320,8 @@ class Frontend:
         ros = self.cfg.ros
         level, message = diagnostics.health(now, before, ros.diagnostics_lost_frames, ros.diagnostics_idle_s,
                                             queue_drops_warn=ros.processing_policy == "every_frame")
-        values = diagnostics.key_values(now, before, self.cfg.solver.method, self.cfg.ba.enabled)
+        values = diagnostics.key_values(now, before, self.cfg.solver.method, self.cfg.ba.enabled,
+                                        self.cfg.odometry.overlap)
         self._diagnostics_pub.publish(diagnostics.diagnostic_array(
             self.node.get_clock().now().to_msg(), f"{self.node.get_name()}: visual odometry",
             ros.image_topic, level, message, values))
