@@ -89,6 +89,18 @@ def test_play_publishes_the_bag_over_dds_with_clock(tmp_path):
     assert len(stamps) > 10 and all(b >= a for a, b in zip(stamps, stamps[1:]))
 
 
+def test_play_names_the_topics_nobody_subscribed_to_when_its_wait_ends():
+    from epigraph_vo.ros.launch import ros_env
+
+    env = ros_env(random.randint(1, 200))
+    done = subprocess.run([sys.executable, "-m", "epigraph_vo.cli", "play", str(SAMPLE_BAG), "--rate", "50",
+                           "--wait-for-subscribers", "1"], env=env, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    warning = [line for line in (done.stdout + done.stderr).splitlines() if "no subscriber on" in line]
+    assert len(warning) == 1 and "camera/image_raw" in warning[0] and "ground_truth" in warning[0], warning
+    assert "after 1 s: playing anyway" in warning[0] and "published 300 messages" in done.stdout
+
+
 def test_play_rejects_what_is_not_a_bag(tmp_path, capsys):
     assert cli.main(["play", str(tmp_path)]) == 2
     assert "not a rosbag2 bag" in capsys.readouterr().err

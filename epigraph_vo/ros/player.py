@@ -46,11 +46,20 @@ class BagPlayer(Node):
         self.wait_for_subscribers = float(wait_for_subscribers)
 
     def _wait_for_subscribers(self) -> None:
+        """Up to ``wait_for_subscribers`` s until every topic has a subscriber; then it plays
+        anyway, and names the topics nobody subscribed to (a bag's ground truth often has none)."""
+        if self.wait_for_subscribers <= 0:
+            return
         deadline = time.monotonic() + self.wait_for_subscribers
-        while time.monotonic() < deadline:
-            if all(p.get_subscription_count() > 0 for p in self.publishers_by_topic.values()):
+        while True:
+            unread = [t for t, p in self.publishers_by_topic.items() if p.get_subscription_count() == 0]
+            if not unread:
                 return
+            if time.monotonic() >= deadline:
+                break
             time.sleep(0.05)
+        self.get_logger().warning(f"no subscriber on {', '.join(sorted(unread))} after "
+                                  f"{self.wait_for_subscribers:g} s: playing anyway (--topics plays only the ones named)")
 
     def _publish_clock(self, stamp_ns: int) -> None:
         from rosgraph_msgs.msg import Clock
