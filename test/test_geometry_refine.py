@@ -96,3 +96,15 @@ def test_a_refined_pose_lies_on_the_essential_manifold_with_unit_translation():
     assert np.isclose(np.linalg.det(R), 1.0) and np.isclose(np.linalg.norm(t), 1.0)
     s = np.linalg.svd(skew(t) @ R, compute_uv=False)
     np.testing.assert_allclose(s, [1.0, 1.0, 0.0], atol=1e-9)
+
+
+def test_the_written_out_small_products_are_numpys_to_the_bit():
+    """The refinement's 3-vector fast paths (``skew`` of one vector, ``_cross``) keep its poses
+    bit for bit what numpy's general routines give: the speed-up changes no estimate."""
+    from epigraph_vo.geometry.refine import _cross
+    from epigraph_vo.geometry.se3 import skew
+
+    rng = np.random.default_rng(3)
+    for a, b in rng.normal(size=(200, 2, 3)) * 10.0 ** rng.integers(-6, 6, size=(200, 2, 1)):
+        assert np.array_equal(_cross(a, b), np.cross(a, b))
+        assert np.array_equal(skew(a), skew(a[None])[0])

@@ -56,18 +56,30 @@ def _jacobian(E: np.ndarray, D: np.ndarray, p1, p2) -> np.ndarray:
 
 
 def _tangent_basis(t: np.ndarray) -> np.ndarray:
-    """Two unit vectors ``[2, 3]`` orthogonal to the unit ``t``."""
+    """Two unit vectors ``[2, 3]`` orthogonal to the unit ``t`` (the cross products written out:
+    numpy's ``cross`` has a large fixed cost, and each LM step asks for two)."""
     a = np.eye(3)[int(np.argmin(np.abs(t)))]
-    b1 = np.cross(t, a)
+    b1 = _cross(t, a)
     b1 /= np.linalg.norm(b1)
-    return np.stack([b1, np.cross(t, b1)])
+    return np.array([b1, _cross(t, b1)])
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, term for term as numpy computes it."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _dE_dparams(R: np.ndarray, t: np.ndarray, basis: np.ndarray) -> np.ndarray:
     """``dE/d(w, b) [9, 5]`` of ``E = [t + b @ basis]x R exp([w]x)`` at ``w = b = 0``."""
-    tx = skew(t)
-    cols = [(tx @ R @ G).ravel() for G in _GENERATORS] + [(skew(v) @ R).ravel() for v in basis]
-    return np.stack(cols, axis=1)
+    txR = skew(t) @ R
+    D = np.empty((9, 5))
+    for k, G in enumerate(_GENERATORS):
+        D[:, k] = (txR @ G).ravel()
+    for k, v in enumerate(basis):
+        D[:, 3 + k] = (skew(v) @ R).ravel()
+    return D
 
 
 def _retract(R, t, basis, delta):

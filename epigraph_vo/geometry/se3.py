@@ -46,6 +46,9 @@ def camera2_centre(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 def skew(v: np.ndarray) -> np.ndarray:
     """``[..., 3]`` -> ``[..., 3, 3]`` with ``skew(a) @ b == cross(a, b)``."""
     v = np.asarray(v, dtype=float)
+    if v.shape == (3,):  # one vector, as the refinement's every step asks: no stacking
+        x, y, w = float(v[0]), float(v[1]), float(v[2])
+        return np.array([[0.0, -w, y], [w, 0.0, -x], [-y, x, 0.0]])
     z = np.zeros(v.shape[:-1])
     x, y, w = v[..., 0], v[..., 1], v[..., 2]
     return np.stack([z, -w, y, w, z, -x, -y, x, z], axis=-1).reshape(v.shape[:-1] + (3, 3))
