@@ -207,9 +207,12 @@ def test_a_looped_bag_restarts_the_trajectory_and_says_so(node, sample):
         assert step <= 3.0 * np.linalg.norm(truth[i + 1] - truth[i]) + 1e-6, (i, step)
     peer.wait_for(lambda: len(peer.paths) and len(peer.paths[-1].poses) == 11, timeout=5.0)
     assert len(peer.paths[-1].poses) == 11  # the path starts again with the trajectory
-    warn = wait_for_level(peer, start, WARN)
-    assert warn is not None and warn.message.startswith("trajectory restarted"), log.read_text()
-    assert {kv.key: kv.value for kv in warn.values}["trajectories restarted (stamps jumped back)"] == "1"
+    # the stale frame's own report may come first ("dropping frames"): look for the restart's
+    restarted = lambda: [s for s in statuses_since(peer, start) if s.message.startswith("trajectory restarted")]
+    peer.wait_for(lambda: restarted(), timeout=10.0)
+    assert restarted(), ([s.message for s in statuses_since(peer, start)], log.read_text())
+    warn = restarted()[0]
+    assert warn.level == WARN and {kv.key: kv.value for kv in warn.values}["trajectories restarted (stamps jumped back)"] == "1"
     assert "stamps jumped back" in log.read_text()
 
 
