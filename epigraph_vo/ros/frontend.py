@@ -284,14 +284,14 @@ class Frontend:
         for frame, msg in items:
             try:
                 self._prefetch_next()
-                frame.image  # undistorted here, off the callback (`latest` drops most images), unless prefetched
-                self._process_one(frame, msg, frame.received)
+                _ = frame.image  # undistorted here, off the callback (`latest` drops most images), unless prefetched
+                self._process_one(frame, msg)
             except Exception as exc:  # noqa: BLE001 - the node must outlive any single frame
                 if not self.node.context.ok():  # a stop request invalidated the publishers
                     return
                 self.log.error(f"frame dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=PERIOD_S)
 
-    def _process_one(self, frame: ReceivedFrame, msg: Image | CompressedImage, received: np.ndarray) -> None:
+    def _process_one(self, frame: ReceivedFrame, msg: Image | CompressedImage) -> None:
         with self._lock:
             est = self.vo.process(frame)
             if est is None:  # not after the last stamp: the core dropped it and said why
@@ -301,7 +301,7 @@ class Frontend:
                 self.outputs.reset()
                 self.stats.count(restarts=1)
             if est.is_keyframe and isinstance(msg, CompressedImage):  # keyframe/image is an Image:
-                msg = grey_image_msg(received, msg.header)  # made for keyframes only, not every frame
+                msg = grey_image_msg(frame.received, msg.header)  # made for keyframes only, not every frame
             self.outputs.publish(est, msg)
         if est.lost:
             self.log.warning(f"tracking lost: {est.message}", throttle_duration_sec=PERIOD_S)
