@@ -140,3 +140,37 @@ def test_matches_guided_by_a_predicted_motion_find_the_wide_baseline_pair_the_ra
     assert on_geometry(orb.match_frames(0, a.image, 1, b.image)) < on_geometry(
         orb.match_frames_guided(0, a.image, 1, b.image, F, 8.0))
     assert make_matcher(MatcherConfig(name="xfeat")).match_frames_guided(0, a.image, 1, b.image, F, 8.0) is None
+
+
+def _ratio_test_by_sorting(D, ratio, mutual, allowed):
+    """The ratio test written the plain way (a full sort of each row), as the reference."""
+    if allowed is not None:
+        D = np.where(allowed, D, np.inf)
+    order = np.argsort(D, axis=1, kind="stable")[:, :2]
+    dd = np.sqrt(np.take_along_axis(D, order, axis=1))
+    with np.errstate(invalid="ignore"):
+        r = dd[:, 0] / np.maximum(dd[:, 1], 1e-12)
+    keep = (r < ratio) & np.isfinite(dd[:, 1])
+    if mutual:
+        keep &= D.argmin(axis=0)[order[:, 0]] == np.arange(len(D))
+    i0 = np.flatnonzero(keep)
+    return i0, order[i0, 0], (1.0 - r[i0]).astype(np.float32)
+
+
+@pytest.mark.parametrize("mutual", [False, True])
+def test_the_ratio_test_keeps_exactly_the_matches_a_full_sort_keeps(mutual):
+    """Ties included (integer distances, as ORB's Hamming ones), rows with one allowed candidate
+    or none, and a mask as the guided search gives. (Two candidates both at distance 0, identical
+    descriptors, are equally the match, and the order between them is arbitrary: not tested.)"""
+    from epigraph_vo.matching.base import ratio_test
+
+    rng, kept = np.random.default_rng(11), 0
+    for trial in range(20):
+        D = rng.integers(1, 40, size=(300, 280)).astype(np.float32) ** 2 if trial % 2 else \
+            rng.random((300, 280), dtype=np.float32) + 1e-3
+        allowed = rng.random(D.shape) < (0.02 if trial % 4 < 2 else 1.0)
+        got, want = ratio_test(D, 0.8, mutual, allowed), _ratio_test_by_sorting(D, 0.8, mutual, allowed)
+        kept += len(want[0])
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert kept > 1000  # the masked rows and the real-valued ones pass the test often

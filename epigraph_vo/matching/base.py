@@ -92,12 +92,15 @@ def ratio_test(D: np.ndarray, ratio: float, mutual: bool, allowed: np.ndarray | 
     distance the ratio is of: ``np.sqrt`` of squared L2), optionally mutual and among the
     ``allowed`` pairs only: indices ``[M]``, ``[M]`` and conf ``1 - d1 / d2`` ``[M]``. A keypoint
     with fewer than two candidates has no ratio to pass; ``floor`` bounds the second distance."""
+    import torch
+
     if allowed is not None:
         D = np.where(allowed, D, np.inf)
-    two = np.argpartition(D, 1, axis=1)[:, :2]
-    dd = np.take_along_axis(D, two, axis=1)
-    order = np.argsort(dd, axis=1)
-    two, dd = np.take_along_axis(two, order, axis=1), distance(np.take_along_axis(dd, order, axis=1))
+    # the two nearest of each row, in order: torch's top-k selects them 2-3x faster than numpy's
+    # argpartition and argsort. Where the nearest two tie the ratio is 1 and fails, whichever comes
+    # first, unless both are at distance 0 (two identical descriptors): then either is the match
+    dd, two = torch.topk(torch.from_numpy(np.ascontiguousarray(D)), 2, dim=1, largest=False, sorted=True)
+    two, dd = two.numpy(), distance(dd.numpy())
     with np.errstate(invalid="ignore"):  # inf / inf: a keypoint without two candidates
         r = dd[:, 0] / np.maximum(dd[:, 1], floor)
     keep = (r < ratio) & np.isfinite(dd[:, 1])
