@@ -6,6 +6,8 @@
   python benchmarks/bench_odometry.py ba       [--frames 300]   # replay ATE without and with local BA
   python benchmarks/bench_odometry.py rate     [--frames 200] [--sequence PATH] [--size W H]  # vo_node's rate,
                                                                  # per solver, without and with odometry.overlap
+  python benchmarks/bench_odometry.py live     [--frames 150] [--sequence PATH] [--camera-hz 10,30]  # vo_node
+                                                                 # under `latest`: processed, CPU, overlap off/on
   ... [--set solver.model=gcn3gat/nullspace]                     # config overrides for every replay
 
 Every solver runs on the same frames in the same process, so the network is compared with
@@ -215,6 +217,71 @@ def rate(args) -> None:
         print(f"| {method or 'default'} | {str(overlap).lower()} | {args.frames} | {hz:.1f} | {1e3 / hz:.1f} | {hz / base:.2f} |")
 
 
+def live(args) -> int | None:
+    """vo_node with its defaults (``latest``) fed like a camera at each rate of ``--camera-hz``,
+    without and with ``odometry.overlap``: images processed out of ``--frames`` and the node's CPU
+    (user + system over the run, in % of one core), every node started afresh."""
+    from tqdm import tqdm
+
+    from epigraph_vo import config
+    from epigraph_vo.commands.replay import load_sequence
+    from epigraph_vo.errors import EpigraphError
+
+    try:
+        frames = [resized(f, args.size) for f in load_sequence(str(args.sequence or SAMPLE_BAG), config.from_dict({}))[0]]
+        rates = [float(r) for r in args.camera_hz.split(",")]
+    except (EpigraphError, ValueError) as exc:
+        print(f"bench_odometry: {exc}", file=sys.stderr)
+        return 2
+    runs = [(hz, overlap) for hz in rates for overlap in (False, True)]
+    rows = [(hz, overlap, *node_live(frames, args.frames, hz, overlap)) for hz, overlap in tqdm(runs, desc="vo_node runs", unit="run")]
+    h, w = frames[0].image.shape
+    print(f"| camera [Hz] | odometry.overlap | {w}x{h}: images processed | node CPU [% of a core] |")
+    print("| --- | --- | --- | --- |")
+    for hz, overlap, processed, cpu in rows:
+        print(f"| {hz:g} | {str(overlap).lower()} | {processed} of {args.frames} | {cpu:.0f} |")
+    return None
+
+
+def node_live(frames: list, n: int, camera_hz: float, overlap: bool) -> tuple[int, float]:
+    """``(images processed, CPU % of a core)`` of one default vo_node fed ``n`` images at ``camera_hz``."""
+    import rclpy
+
+    sys.path.insert(0, str(ROOT / "test"))
+    from ros_harness import Peer  # the tests' rclpy peer
+
+    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
+
+    def cpu_s(pid: int) -> float:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+    domain = random.randint(1, 200)
+    os.environ.update(ros_env(domain))
+    with tempfile.TemporaryDirectory() as tmp:
+        proc = start_vo_node(domain, Path(tmp) / "node.log", [f"odometry.overlap:={str(overlap).lower()}"]
+                             + [f"{k}:={v}" for k, v in OVERRIDES.items()])
+        rclpy.init()
+        peer = Peer()
+        try:
+            if not peer.wait_for_node(90.0):
+                raise SystemExit(f"vo_node did not start:\n{(Path(tmp) / 'node.log').read_text()}")
+            period = frames[-1].stamp - frames[0].stamp + 0.1
+            c0, t0 = cpu_s(proc.pid), time.perf_counter()
+            for i in range(n):
+                f = frames[i % len(frames)]
+                peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
+                peer.spin_for(max(0.0, t0 + (i + 1) / camera_hz - time.perf_counter()))
+            peer.spin_for(1.0)  # the image in hand
+            cpu = 100.0 * (cpu_s(proc.pid) - c0) / (time.perf_counter() - t0)
+            processed = len(peer.odom)
+        finally:
+            peer.destroy()
+            rclpy.try_shutdown()
+            stop(proc)
+    return processed, cpu
+
+
 def node_rate(frames: list, n: int, method: str | None, overlap: bool) -> float:
     """Odometry messages per second of one vo_node over ``n`` images, after the warm-up."""
     import rclpy
@@ -258,14 +325,15 @@ def node_rate(frames: list, n: int, method: str | None, overlap: bool) -> float:
 
 def main() -> int | None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("what", choices=("accuracy", "latency", "rss", "ba", "rate"))
+    parser.add_argument("what", choices=("accuracy", "latency", "rss", "ba", "rate", "live"))
     parser.add_argument("--frames", type=int, default=None)
     parser.add_argument("--seed", type=int, default=42)
     parser.add_argument("--warmup", type=int, default=100)
     parser.add_argument("--size", type=int, nargs=2, default=None, metavar=("W", "H"),
-                        help="rss, rate: resize the frames to W x H px (e.g. 1241 376, KITTI's size)")
+                        help="rss, rate, live: resize the frames to W x H px (e.g. 1241 376, KITTI's size)")
     parser.add_argument("--sequence", type=Path, default=None,
-                        help="rate: a bag or dataset folder (default: the sample bag)")
+                        help="rate, live: a bag or dataset folder (default: the sample bag)")
+    parser.add_argument("--camera-hz", default="10,30", help="live: comma-separated camera rates")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="config override for every replay, e.g. solver.model=gcn3gat/nullspace")
     args = parser.parse_args()
@@ -276,11 +344,12 @@ def main() -> int | None:
     except EpigraphError as exc:
         print(f"bench_odometry: {exc}", file=sys.stderr)
         return 2
-    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000, "ba": 300, "rate": 200}[args.what]
+    args.frames = args.frames or {"accuracy": 300, "latency": 200, "rss": 1000, "ba": 300, "rate": 200, "live": 150}[args.what]
     import logging
     logging.basicConfig(level=logging.WARNING)
     t0 = time.time()
-    status = {"accuracy": accuracy, "latency": latency, "rss": rss, "ba": ba, "rate": rate}[args.what](args)
+    status = {"accuracy": accuracy, "latency": latency, "rss": rss, "ba": ba, "rate": rate,
+              "live": live}[args.what](args)
     if status:
         return status
     print(f"\n({args.what}: {time.time() - t0:.0f} s; {os.cpu_count()} cores)", file=sys.stderr)

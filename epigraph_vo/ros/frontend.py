@@ -27,6 +27,7 @@ the core starts a new trajectory, the outputs start again with it.
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,6 +41,7 @@ from epigraph_vo.data.undistortion import (ReceivedFrame, Undistortion, Undistor
                                            is_distorted, rectification)
 from epigraph_vo.ros import diagnostics
 from epigraph_vo.ros.conversions import camera_info_to_K, stamp_to_sec
+from epigraph_vo.ros.lookahead import Lookahead
 from epigraph_vo.ros.outputs import Outputs
 from epigraph_vo.ros.parameters import guard_config, image_qos, read_config, reliable_qos
 from epigraph_vo.throttle import PERIOD_S
@@ -63,6 +65,7 @@ class Frontend:
         self._worker: Worker | None = None
         self._prefetching = threading.Lock()  # the callback and the worker both hand the next image on
         self._prefetched: ReceivedFrame | None = None  # the last image handed to the core's prefetch
+        self._lookahead = Lookahead()  # under `latest`: whether a queued image is worth describing ahead
         self._subscriptions: list = []
         self._services: list = []
         self._timer = None
@@ -208,9 +211,12 @@ class Frontend:
         worker = self._worker
         if worker is None:
             return
+        now = time.monotonic()
+        self._lookahead.arrived(now)
         if not worker.put((frame, msg)):
             self._dropped_from_queue()
-        self._prefetch_next()  # where this image is next in line (the worker busy, nothing else waiting)
+        if self.cfg.ros.processing_policy != "latest" or self._lookahead.worth_describing(now):
+            self._prefetch_next()  # where this image is next in line (the worker busy, nothing else waiting)
 
     def _skipped(self, why: str) -> None:
         """An image that cannot be used: a throttled warning, and /diagnostics counts it and says why."""
@@ -268,7 +274,8 @@ class Frontend:
     def _prefetch_next(self) -> None:
         """``odometry.overlap``: hand the image next in line to the core's prefetch, once; it is
         undistorted and described on the core's second thread while the worker solves the one
-        before it. Called as an image is queued and as the worker takes one (``every_frame``)."""
+        before it. Called as an image is queued (under ``latest`` only where a newer one is not
+        expected first: :mod:`epigraph_vo.ros.lookahead`) and as the worker takes one."""
         worker = self._worker
         if not self.cfg.odometry.overlap or worker is None:
             return
@@ -282,6 +289,7 @@ class Frontend:
     def _process(self, items) -> None:
         """On the worker thread: the odometry core, then publishing."""
         for frame, msg in items:
+            self._lookahead.started(time.monotonic())
             try:
                 self._prefetch_next()
                 _ = frame.image  # undistorted here, off the callback (`latest` drops most images), unless prefetched
@@ -290,6 +298,8 @@ class Frontend:
                 if not self.node.context.ok():  # a stop request invalidated the publishers
                     return
                 self.log.error(f"frame dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=PERIOD_S)
+            finally:
+                self._lookahead.finished(time.monotonic())
 
     def _process_one(self, frame: ReceivedFrame, msg: Image | CompressedImage) -> None:
         with self._lock:
