@@ -16,8 +16,8 @@ RANSAC and MAGSAC++ under identical load. Prints markdown tables.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
-import random
 import sys
 import tempfile
 import time
@@ -140,48 +140,64 @@ def resized(frame, size):
     return frame._replace(image=cv2.resize(frame.image, tuple(size), interpolation=cv2.INTER_CUBIC), K=K)
 
 
+@contextlib.contextmanager
+def node(params: list[str], image_qos=None):
+    """One vo_node started afresh with ``params`` (and ``--set``'s), and the tests' rclpy peer on
+    its DDS domain (``test/ros_harness.node_session``), once the two have found each other."""
+    sys.path.insert(0, str(ROOT / "test"))
+    from ros_harness import node_session
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "node.log"
+        with node_session(log, params + [f"{k}:={v}" for k, v in OVERRIDES.items()], image_qos=image_qos) as (proc, peer, _):
+            if not peer.wait_for_node(90.0):
+                raise SystemExit(f"vo_node did not start:\n{log.read_text()}")
+            yield proc, peer
+
+
+def publish_looped(peer, frames: list, i: int) -> None:
+    """Image ``i`` of ``frames`` played in a loop, its stamp moved on by one loop each time round."""
+    f = frames[i % len(frames)]
+    period = frames[-1].stamp - frames[0].stamp + 0.1
+    peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
+
+
+def sequence_frames(args) -> list | None:
+    """``--sequence``'s frames (default: the sample bag) resized to ``--size``; None, with one line
+    on stderr, where it cannot be read."""
+    from epigraph_vo import config
+    from epigraph_vo.commands.replay import load_sequence
+    from epigraph_vo.errors import EpigraphError
+
+    try:
+        return [resized(f, args.size) for f in load_sequence(str(args.sequence or SAMPLE_BAG), config.from_dict({}))[0]]
+    except EpigraphError as exc:
+        print(f"bench_odometry: {exc}", file=sys.stderr)
+        return None
+
+
 def rss(args) -> None:
     """Feed vo_node ``--frames`` images (the sample bag, looped with increasing stamps; resized to
     ``--size`` where given, e.g. KITTI's 1241x376)."""
-    import rclpy
-
-    sys.path.insert(0, str(ROOT / "test"))
-    from ros_harness import Peer  # the tests' rclpy peer
-
     from epigraph_vo.data.bag import BagSequence
-    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
 
     frames = [resized(f, args.size) for f in BagSequence(SAMPLE_BAG)]
-    domain = random.randint(1, 200)
-    os.environ.update(ros_env(domain))
-    with tempfile.TemporaryDirectory() as tmp:
-        params = ["ros.processing_policy:=every_frame"] + [f"{k}:={v}" for k, v in OVERRIDES.items()]
-        proc = start_vo_node(domain, Path(tmp) / "node.log", params)
-        rclpy.init()
-        peer = Peer()
-        samples = []
-        try:
-            if not peer.wait_for_node(60.0):
-                raise SystemExit("vo_node did not start")
-            period = len(frames) * 0.1
-            for i in range(args.frames):
-                f = frames[i % len(frames)]
-                peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
-                # keep at most a few frames in flight so RSS measures the node, not its queue
-                peer.wait_for(lambda: len(peer.odom) >= i - 2, timeout=10.0)
-                if i % 20 == 0:
-                    samples.append((i, rss_kb(proc.pid)))
-            peer.wait_for(lambda: len(peer.odom) >= args.frames, timeout=30.0)
-            samples.append((args.frames, rss_kb(proc.pid)))
-        finally:
-            peer.destroy()
-            rclpy.try_shutdown()
-            stop(proc)
+    samples = []
+    with node(["ros.processing_policy:=every_frame"]) as (proc, peer):
+        for i in range(args.frames):
+            publish_looped(peer, frames, i)
+            # keep at most a few frames in flight so RSS measures the node, not its queue
+            peer.wait_for(lambda: len(peer.odom) >= i - 2, timeout=10.0)
+            if i % 20 == 0:
+                samples.append((i, rss_kb(proc.pid)))
+        peer.wait_for(lambda: len(peer.odom) >= args.frames, timeout=30.0)
+        samples.append((args.frames, rss_kb(proc.pid)))
+        received = len(peer.odom)
     warm = [kb for i, kb in samples if i >= args.warmup]
     h, w = frames[0].image.shape
     print(f"| frames | size | received | RSS after {args.warmup} frames [MB] | peak RSS [MB] | growth after warm-up [MB] |")
     print("| --- | --- | --- | --- | --- | --- |")
-    print(f"| {args.frames} | {w}x{h} | {len(peer.odom)} | {warm[0] / 1024:.1f} | {max(kb for _, kb in samples) / 1024:.1f} "
+    print(f"| {args.frames} | {w}x{h} | {received} | {warm[0] / 1024:.1f} | {max(kb for _, kb in samples) / 1024:.1f} "
           f"| {(max(warm) - warm[0]) / 1024:.1f} |")
 
 
@@ -189,22 +205,15 @@ RATE_IN_FLIGHT = 3  # images sent ahead of the node's odometry: a next image alw
 RATE_WARMUP = 5  # odometry messages before the clock starts (the first keyframes, the allocator)
 
 
-def rate(args) -> None:
+def rate(args) -> int | None:
     """vo_node's processing rate over DDS (``every_frame``, reliable images): ``--frames``
     images of ``--sequence`` (a bag or a dataset folder; default the sample bag), resized to
     ``--size`` where given and looped with increasing stamps, per solver and without and with
     ``odometry.overlap``, every node started afresh in the same run."""
     from tqdm import tqdm
 
-    from epigraph_vo import config
-    from epigraph_vo.commands.replay import load_sequence
-
-    from epigraph_vo.errors import EpigraphError
-
-    try:
-        frames = [resized(f, args.size) for f in load_sequence(str(args.sequence or SAMPLE_BAG), config.from_dict({}))[0]]
-    except EpigraphError as exc:
-        print(f"bench_odometry: {exc}", file=sys.stderr)
+    frames = sequence_frames(args)
+    if frames is None:
         return 2
     variants = [(method, overlap) for method in ("magsac", "poselib", None) for overlap in (False, True)]
     rows = [(method, overlap, node_rate(frames, args.frames, method, overlap))
@@ -215,6 +224,7 @@ def rate(args) -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     for method, overlap, hz in rows:
         print(f"| {method or 'default'} | {str(overlap).lower()} | {args.frames} | {hz:.1f} | {1e3 / hz:.1f} | {hz / base:.2f} |")
+    return None
 
 
 def live(args) -> int | None:
@@ -223,15 +233,13 @@ def live(args) -> int | None:
     (user + system over the run, in % of one core), every node started afresh."""
     from tqdm import tqdm
 
-    from epigraph_vo import config
-    from epigraph_vo.commands.replay import load_sequence
-    from epigraph_vo.errors import EpigraphError
-
     try:
-        frames = [resized(f, args.size) for f in load_sequence(str(args.sequence or SAMPLE_BAG), config.from_dict({}))[0]]
         rates = [float(r) for r in args.camera_hz.split(",")]
-    except (EpigraphError, ValueError) as exc:
-        print(f"bench_odometry: {exc}", file=sys.stderr)
+    except ValueError as exc:
+        print(f"bench_odometry: --camera-hz: {exc}", file=sys.stderr)
+        return 2
+    frames = sequence_frames(args)
+    if frames is None:
         return 2
     runs = [(hz, overlap) for hz in rates for overlap in (False, True)]
     rows = [(hz, overlap, *node_live(frames, args.frames, hz, overlap)) for hz, overlap in tqdm(runs, desc="vo_node runs", unit="run")]
@@ -243,81 +251,40 @@ def live(args) -> int | None:
     return None
 
 
+def cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def node_live(frames: list, n: int, camera_hz: float, overlap: bool) -> tuple[int, float]:
     """``(images processed, CPU % of a core)`` of one default vo_node fed ``n`` images at ``camera_hz``."""
-    import rclpy
-
-    sys.path.insert(0, str(ROOT / "test"))
-    from ros_harness import Peer  # the tests' rclpy peer
-
-    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
-
-    def cpu_s(pid: int) -> float:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-    domain = random.randint(1, 200)
-    os.environ.update(ros_env(domain))
-    with tempfile.TemporaryDirectory() as tmp:
-        proc = start_vo_node(domain, Path(tmp) / "node.log", [f"odometry.overlap:={str(overlap).lower()}"]
-                             + [f"{k}:={v}" for k, v in OVERRIDES.items()])
-        rclpy.init()
-        peer = Peer()
-        try:
-            if not peer.wait_for_node(90.0):
-                raise SystemExit(f"vo_node did not start:\n{(Path(tmp) / 'node.log').read_text()}")
-            period = frames[-1].stamp - frames[0].stamp + 0.1
-            c0, t0 = cpu_s(proc.pid), time.perf_counter()
-            for i in range(n):
-                f = frames[i % len(frames)]
-                peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
-                peer.spin_for(max(0.0, t0 + (i + 1) / camera_hz - time.perf_counter()))
-            peer.spin_for(1.0)  # the image in hand
-            cpu = 100.0 * (cpu_s(proc.pid) - c0) / (time.perf_counter() - t0)
-            processed = len(peer.odom)
-        finally:
-            peer.destroy()
-            rclpy.try_shutdown()
-            stop(proc)
-    return processed, cpu
+    with node([f"odometry.overlap:={str(overlap).lower()}"]) as (proc, peer):
+        c0, t0 = cpu_s(proc.pid), time.perf_counter()
+        for i in range(n):
+            publish_looped(peer, frames, i)
+            peer.spin_for(max(0.0, t0 + (i + 1) / camera_hz - time.perf_counter()))
+        peer.spin_for(1.0)  # the image in hand
+        cpu = 100.0 * (cpu_s(proc.pid) - c0) / (time.perf_counter() - t0)
+        return len(peer.odom), cpu
 
 
 def node_rate(frames: list, n: int, method: str | None, overlap: bool) -> float:
     """Odometry messages per second of one vo_node over ``n`` images, after the warm-up."""
-    import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    sys.path.insert(0, str(ROOT / "test"))
-    from ros_harness import Peer  # the tests' rclpy peer
-
-    from epigraph_vo.ros.launch import ros_env, start_vo_node, stop
-
-    domain = random.randint(1, 200)
-    os.environ.update(ros_env(domain))
     params = ["ros.processing_policy:=every_frame", "ros.image_qos_reliability:=reliable",
               "ros.image_qos_depth:=100", f"odometry.overlap:={str(overlap).lower()}"]
     params += [f"solver.method:={method}"] if method else []
-    params += [f"{k}:={v}" for k, v in OVERRIDES.items()]
-    with tempfile.TemporaryDirectory() as tmp:
-        proc = start_vo_node(domain, Path(tmp) / "node.log", params)
-        rclpy.init()
-        peer = Peer(QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST))
-        arrivals: list[float] = []
+    camera = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    arrivals: list[float] = []
+    with node(params, image_qos=camera) as (_, peer):
         peer.node.create_subscription(Odometry, "odom", lambda _: arrivals.append(time.perf_counter()), 100)
-        try:
-            if not peer.wait_for_node(90.0):
-                raise SystemExit(f"vo_node did not start:\n{(Path(tmp) / 'node.log').read_text()}")
-            period = frames[-1].stamp - frames[0].stamp + 0.1
-            for i in range(n):
-                f = frames[i % len(frames)]
-                peer.publish_frame(f.image, f.K, f.stamp + period * (i // len(frames)) + 1.0)
-                peer.wait_for(lambda: len(arrivals) > i - RATE_IN_FLIGHT, timeout=30.0)
-            peer.wait_for(lambda: len(arrivals) >= n, timeout=60.0)
-        finally:
-            peer.destroy()
-            rclpy.try_shutdown()
-            stop(proc)
+        for i in range(n):
+            publish_looped(peer, frames, i)
+            peer.wait_for(lambda: len(arrivals) > i - RATE_IN_FLIGHT, timeout=30.0)
+        peer.wait_for(lambda: len(arrivals) >= n, timeout=60.0)
     if len(arrivals) < n:
         raise SystemExit(f"vo_node published {len(arrivals)} of {n} odometry messages")
     return (n - 1 - RATE_WARMUP) / (arrivals[-1] - arrivals[RATE_WARMUP])
