@@ -211,12 +211,9 @@ class Frontend:
         worker = self._worker
         if worker is None:
             return
-        now = time.monotonic()
-        self._lookahead.arrived(now)
         if not worker.put((frame, msg)):
             self._dropped_from_queue()
-        if self.cfg.ros.processing_policy != "latest" or self._lookahead.worth_describing(now):
-            self._prefetch_next()  # where this image is next in line (the worker busy, nothing else waiting)
+        self._prefetch_next(arrived=time.monotonic())  # where it is next in line (the worker busy)
 
     def _skipped(self, why: str) -> None:
         """An image that cannot be used: a throttled warning, and /diagnostics counts it and says why."""
@@ -271,14 +268,19 @@ class Frontend:
 
     # -- worker --------------------------------------------------------------------------------
 
-    def _prefetch_next(self) -> None:
+    def _prefetch_next(self, arrived: float | None = None) -> None:
         """``odometry.overlap``: hand the image next in line to the core's prefetch, once; it is
         undistorted and described on the core's second thread while the worker solves the one
-        before it. Called as an image is queued (under ``latest`` only where a newer one is not
-        expected first: :mod:`epigraph_vo.ros.lookahead`) and as the worker takes one."""
+        before it. Called as an image is queued (``arrived``: when; under ``latest`` it is handed
+        on only where a newer one is not expected first, :mod:`epigraph_vo.ros.lookahead`) and
+        as the worker takes one."""
         worker = self._worker
         if not self.cfg.odometry.overlap or worker is None:
             return
+        if arrived is not None:
+            self._lookahead.arrived(arrived)
+            if self.cfg.ros.processing_policy == "latest" and not self._lookahead.worth_describing(arrived):
+                return
         with self._prefetching:
             item = worker.peek()
             if item is None or item[0] is self._prefetched:
