@@ -22,6 +22,18 @@ def distorted_frames():
     return [f._replace(image=through_lens(f.image, f.K, D)) for _, f in zip(range(N_FRAMES), frames)]
 
 
+def publish_through_lens(peer, f):
+    """One frame seen through the lens, and its CameraInfo with the lens' D (P: the pinhole K);
+    returns the CameraInfo."""
+    stamp = peer.stamp(f.stamp)
+    info = peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], stamp)
+    info.distortion_model, info.d = "plumb_bob", D
+    info.p = np.hstack([f.K, np.zeros((3, 1))]).reshape(-1).tolist()
+    peer.info_pub.publish(info)
+    peer.image_pub.publish(peer.image(f.image, stamp))
+    return info
+
+
 def test_a_distorted_camera_is_undistorted_and_a_wrong_size_image_is_skipped(tmp_path, distorted_frames):
     from pathlib import Path
 
@@ -32,12 +44,7 @@ def test_a_distorted_camera_is_undistorted_and_a_wrong_size_image_is_skipped(tmp
     with node_session(log, ["ros.processing_policy:=every_frame", "solver.method:=magsac"]) as (proc, peer, _):
         assert peer.wait_for_node(60.0), log.read_text()
         for f in distorted_frames:
-            stamp = peer.stamp(f.stamp)
-            info = peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], stamp)
-            info.distortion_model, info.d = "plumb_bob", D
-            info.p = np.hstack([f.K, np.zeros((3, 1))]).reshape(-1).tolist()
-            peer.info_pub.publish(info)
-            peer.image_pub.publish(peer.image(f.image, stamp))
+            publish_through_lens(peer, f)
             peer.spin_for(0.1)
         assert peer.wait_for(lambda: len(peer.odom) >= 0.9 * N_FRAMES, timeout=60.0), log.read_text()
         peer.wait_for(lambda: len(peer.odom) == N_FRAMES, timeout=10.0)  # the last ones in hand
@@ -114,12 +121,7 @@ def test_with_overlap_the_next_image_is_undistorted_and_described_ahead_for_the_
         diagnostics = peer.record(DiagnosticArray, "/diagnostics")
         assert peer.wait_for_node(60.0), log.read_text()
         for f in frames:  # a burst: the images queue, so each has one waiting behind it
-            stamp = peer.stamp(f.stamp)
-            info = peer.camera_info(f.K, f.image.shape[1], f.image.shape[0], stamp)
-            info.distortion_model, info.d = "plumb_bob", D
-            info.p = np.hstack([f.K, np.zeros((3, 1))]).reshape(-1).tolist()
-            peer.info_pub.publish(info)
-            peer.image_pub.publish(peer.image(f.image, stamp))
+            info = publish_through_lens(peer, f)
             peer.spin_for(0.01)
         assert peer.wait_for(lambda: len(peer.odom) == len(frames), timeout=60.0), log.read_text()
         peer.spin_for(1.5)
